@@ -11,6 +11,9 @@ class InputError(ValueError):
         self.allowed = allowed
         super().__init__(f"{field} = {value!r}: {allowed}")
 
+    def __reduce__(self):              # picklable across worker processes
+        return (type(self), (self.field, self.value, self.allowed))
+
 
 class SimulationError(RuntimeError):
     """A run that had to stop early, with the cause (never NaN results)."""

@@ -2,6 +2,8 @@
 
     milltwin dem run CASE.toml --out DIR [--vtk] [--snapshots N] [--quiet]
     milltwin dem wear-campaign CASE.toml --to-fraction F --snapshots N --out DIR
+    milltwin surrogate build SWEEP.toml --out TABLE.npz [--workers N | --scheduler ADDRESS]
+    milltwin surrogate show|eval TABLE.npz
     milltwin drive export-fmu --out drive.fmu
     milltwin drive simulate [--fidelity dq|reduced] [--from-rpm R0] [--to-rpm R1] [--duration S]
 
@@ -89,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     from drive_models.cli import add_cli
 
     add_cli(sub)
+    from dem.surrogate_cli import add_cli as add_surrogate_cli
+
+    add_surrogate_cli(sub)
     return p
 
 

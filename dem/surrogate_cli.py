@@ -1,0 +1,107 @@
+"""``milltwin surrogate`` commands: build a table from a sweep file, show it, evaluate it.
+
+    milltwin surrogate build SWEEP.toml --out TABLE.npz [--workers N | --scheduler ADDRESS]
+                             [--checkpoint DIR] [--refine OUTPUT --tolerance T [--max-points N]] [--quiet]
+    milltwin surrogate show TABLE.npz
+    milltwin surrogate eval TABLE.npz --speed S --filling J --liner W [--clamp]
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def _build(args) -> int:
+    from .errors import InputError
+    from .surrogate import SurrogateTable
+    from .sweep import Checkpoint, SweepSpec, holdout_errors, refine, run_points, run_sweep
+
+    if args.workers < 1:
+        raise InputError("--workers", args.workers, "must be an integer >= 1")
+    if (args.refine is None) != (args.tolerance is None):
+        raise InputError("--refine", args.refine, "give --refine OUTPUT together with --tolerance T")
+    if args.tolerance is not None and not 0 < args.tolerance < 1:
+        raise InputError("--tolerance", args.tolerance, "must be a relative error in (0, 1)")
+    spec = SweepSpec.from_toml(args.sweep, progress=not args.quiet)
+    out = Path(args.out)
+    ck_dir = Path(args.checkpoint) if args.checkpoint else out.with_name(out.stem + ".checkpoint")
+    if args.refine is None:
+        table = run_sweep(spec, ck_dir, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+        history = None
+    else:
+        table, history = refine(spec, ck_dir, args.refine, args.tolerance, max_points=args.max_points,
+                                workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+        if args.refine not in table.outputs:
+            raise InputError("--refine", args.refine, f"is not an output of this sweep ({', '.join(table.outputs)})")
+    lines = [table.summary()]
+    if spec.holdout:
+        recs = run_points(spec, spec.holdout, Checkpoint(ck_dir, spec.hash()), workers=args.workers,
+                          scheduler=args.scheduler, progress=not args.quiet)
+        frame = holdout_errors(table, [recs[tuple(map(float, p))] for p in spec.holdout])
+        frame.to_csv(out.with_name(out.stem + ".holdout.csv"), index=False)
+        summ = {}
+        for k, g in frame.groupby("output"):
+            summ[k] = {"median_relative_error": float(g["relative_error"].median()),
+                       "max_relative_error": float(g["relative_error"].max()),
+                       "median_dem_relative_se": float((g["dem_se"] / g["dem"].abs()).median())}
+        table.provenance["holdout"] = {"points": [list(p) for p in spec.holdout], "errors": summ}
+        lines.append("hold-out error (median / max relative; the DEM's own median relative SE):")
+        for k, v in summ.items():
+            lines.append(f"  {k:34s} {v['median_relative_error']:.3%} / {v['max_relative_error']:.3%}"
+                         f"   (DEM SE {v['median_dem_relative_se']:.3%})")
+    if history is not None:
+        history.to_csv(out.with_name(out.stem + ".refine.csv"), index=False)
+        table.provenance["refinement"] = history.to_dict(orient="list")
+    table.save(out)
+    SurrogateTable.load(out)            # the checksum round trip
+    lines.append(f"wrote {out}")
+    print("\n".join(lines))
+    return 0
+
+
+def _show(args) -> int:
+    from .surrogate import SurrogateTable
+
+    t = SurrogateTable.load(args.table)
+    print(t.summary())
+    print("meta: " + json.dumps(t.meta, default=str))
+    print("provenance: " + json.dumps({k: v for k, v in t.provenance.items() if k != "n_particles"}, default=str))
+    return 0
+
+
+def _eval(args) -> int:
+    from .surrogate import SurrogateTable
+
+    t = SurrogateTable.load(args.table)
+    mode = "clamp" if args.clamp else "raise"
+    for k in t.outputs:
+        v = float(t.evaluate(k, args.speed, args.filling, args.liner, extrapolation=mode))
+        e = float(t.error(k, args.speed, args.filling, args.liner, extrapolation=mode))
+        print(f"{k:34s} {v:12.5g} +- {e:.2g} {t.units.get(k, '')}")
+    return 0
+
+
+def add_cli(subparsers) -> None:
+    p = subparsers.add_parser("surrogate", help="surrogate tables from DEM sweeps")
+    sub = p.add_subparsers(dest="surrogate_command", required=True, parser_class=type(p))
+    b = sub.add_parser("build", help="run (or resume) a DEM sweep and write its table")
+    b.add_argument("sweep", help="sweep file (TOML), see docs/surrogate.md")
+    b.add_argument("--out", required=True, help="table file to write (.npz)")
+    b.add_argument("--checkpoint", help="directory of finished points (default: next to --out)")
+    b.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    b.add_argument("--scheduler", help="address of a dask.distributed scheduler (instead of local workers)")
+    b.add_argument("--refine", metavar="OUTPUT", help="refine the speed and filling axes for this output")
+    b.add_argument("--tolerance", type=float, help="relative error the refinement aims for")
+    b.add_argument("--max-points", type=int, default=200, help="largest grid the refinement may make")
+    b.add_argument("--quiet", action="store_true", help="no progress bars")
+    b.set_defaults(func=_build)
+    s = sub.add_parser("show", help="print a table's axes, outputs, meta and provenance")
+    s.add_argument("table")
+    s.set_defaults(func=_show)
+    e = sub.add_parser("eval", help="evaluate every output of a table at one point")
+    e.add_argument("table")
+    e.add_argument("--speed", type=float, required=True, help="fraction of critical speed [-]")
+    e.add_argument("--filling", type=float, required=True, help="filling fraction [-]")
+    e.add_argument("--liner", type=float, default=0.0, help="liner state w (worn fraction) [-]")
+    e.add_argument("--clamp", action="store_true", help="clamp a point outside the axes instead of refusing it")
+    e.set_defaults(func=_eval)

@@ -1,0 +1,546 @@
+"""DEM sweeps that build surrogate tables: points, checkpoints, process pool or Dask, hold-out error,
+adaptive refinement.
+
+A sweep (:class:`SweepSpec`, from a TOML file, see ``docs/surrogate.md``) takes a base case and runs it at
+every node of a grid of mill speed (fraction of critical), filling (fraction of the mill volume) and liner
+state w (fraction of the wearable liner volume lost; the worn profiles come from a wear campaign,
+:mod:`dem.campaign`). Each point settles, spins up and then measures ``blocks`` blocks of
+``block_revolutions`` drum revolutions; an output's value is the mean over the blocks and its error the
+standard error of that mean (block averaging, Flyvbjerg & Petersen, J. Chem. Phys. 91, 1989).
+
+Every finished point is written atomically to the checkpoint directory (one JSON per point, named by the
+point's own case hash), so a sweep killed at any moment and started again finishes the remaining points
+only, and — the DEM being deterministic on one thread — with a table identical to an uninterrupted one.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from .case import BULK_POROSITY, MillCase
+from .errors import InputError
+from .liner import REGION_NAMES, LinerProfile
+from .surrogate import STANDARD_AXES, SurrogateTable
+
+OUTPUT_UNITS = {"net_power_W": "W", "torque_N_m": "N m", "wear_volume_rate_m3_s": "m^3/s",
+                "useful_power_W": "W", "toe_angle_deg": "deg", "shoulder_angle_deg": "deg",
+                **{f"wear_{r}_m3_s": "m^3/s" for r in REGION_NAMES}}
+NUMERICS_KEYS = ("time_step_s", "safety_factor", "neighbour_skin_m", "settle_s", "spin_up_revolutions",
+                 "spin_up_ramp_revolutions", "sample_every_steps", "seed", "overlap_limit")
+
+
+def _engine_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("milltwin")
+    except Exception:                       # not installed as a distribution (running from a checkout)
+        return "unknown"
+
+
+def read_campaign_profiles(campaign_dir) -> dict:
+    """Liner profiles of a wear campaign directory (``campaign.csv`` + ``profiles/profile_KK.csv``),
+    keyed by their worn-volume fraction w (rounded to 1e-4)."""
+    import pandas as pd
+
+    from .case import _read_profile_csv
+
+    d = Path(campaign_dir)
+    try:
+        table = pd.read_csv(d / "campaign.csv")
+    except OSError:
+        raise InputError("liner.campaign", str(d), "has no campaign.csv (run `milltwin dem wear-campaign` first)") from None
+    out = {}
+    for _, row in table.iterrows():
+        k = int(row["step"])
+        path = d / "profiles" / f"profile_{k:02d}.csv"
+        prof = _read_profile_csv(path, "liner.campaign", radius_m=np.inf)
+        out[round(float(row["worn_fraction"]), 4)] = prof
+    return out
+
+
+def _charge_fillings(case: MillCase) -> list[float]:
+    """Bulk filling fraction of each charge class (given, or from its count)."""
+    R, Ls = case.radius_m, case.slice_length_m
+    vol = math.pi * R * R * Ls * (1.0 - BULK_POROSITY)
+    return [c.filling_fraction if c.filling_fraction is not None else c.count * c.mean_volume_m3() / vol
+            for c in case.charge]
+
+
+@dataclass
+class SweepSpec:
+    """A sweep: base case, grid, liner profiles per liner state, per-point numerics and measurement.
+
+    axes : the three standard axes' nodes; ``liner_state`` nodes must be keys of ``profiles``.
+    profiles : w -> LinerProfile (from a wear campaign; w = 0 is the base case's own profile).
+    slice_length_m : axial slice of every point (None: the base case's).
+    numerics : overrides of the base case's [numerics] (time step, settle, spin-up, ...).
+    blocks, block_revolutions : measured blocks per point and their length [revolutions].
+    holdout : off-grid points (s, J, w) for the interpolation error.
+    """
+    name: str
+    base_case: MillCase
+    axes: dict
+    profiles: dict
+    slice_length_m: float | None = None
+    numerics: dict = field(default_factory=dict)
+    blocks: int = 4
+    block_revolutions: float = 0.5
+    holdout: list = field(default_factory=list)
+    method: str = "cubic"
+    backing_radius_m: float | None = None
+    source_path: str | None = None
+
+    def __post_init__(self):
+        if tuple(self.axes) != STANDARD_AXES:
+            raise InputError("axes", list(self.axes), f"must be exactly {', '.join(STANDARD_AXES)} in this order")
+        for k, x in self.axes.items():
+            x = np.asarray(x, float)
+            if len(x) < 2 or not np.all(np.diff(x) > 0):
+                raise InputError(f"axes.{k}", x.tolist(), "must be at least two strictly increasing values")
+            self.axes[k] = x
+        self.axes["liner_state"] = np.array([self._profile_key(v) if self._profile_key(v) is not None else v
+                                             for v in self.axes["liner_state"]])
+        self.holdout = [(float(p[0]), float(p[1]), float(self._profile_key(p[2]) if self._profile_key(p[2]) is not None
+                                                           else p[2])) for p in self.holdout]
+        if not np.all(np.diff(self.axes["liner_state"]) > 0):
+            raise InputError("axes.liner_state", self.axes["liner_state"].tolist(),
+                             "two nodes map to the same campaign state")
+        s, J, w = self.axes.values()
+        if s[0] <= 0 or s[-1] > 1.5:
+            raise InputError("axes.speed_fraction_critical", s.tolist(), "must be in (0, 1.5]")
+        if J[0] <= 0 or J[-1] >= 0.6:
+            raise InputError("axes.filling_fraction", J.tolist(), "must be in (0, 0.6)")
+        for v in w:
+            if self._profile_key(v) is None:
+                raise InputError("axes.liner_state", float(v),
+                                 f"has no liner profile (campaign states: {sorted(self.profiles)})")
+        if self.blocks < 2:
+            raise InputError("measure.blocks", self.blocks, "must be an integer >= 2 (the error needs two blocks)")
+        if not self.block_revolutions > 0:
+            raise InputError("measure.block_revolutions", self.block_revolutions, "must be > 0")
+        for p in self.holdout:
+            if self._profile_key(p[2]) is None:
+                raise InputError("holdout.points", list(p), f"liner state has no profile (campaign states: {sorted(self.profiles)})")
+
+    def _profile_key(self, w):
+        """The campaign state nearest to w, if within 0.02 (campaign steps fall short of their target
+        share when the profile meets the backing radius)."""
+        if not self.profiles:
+            return None
+        k = min(self.profiles, key=lambda v: abs(v - float(w)))
+        return k if abs(k - float(w)) <= 0.02 else None
+
+    # ------------------------------------------------------------------ the case at a point
+    def point_case(self, s: float, J: float, w: float) -> MillCase:
+        """The base case at speed s (fraction of critical), filling J and liner state w."""
+        base = self.base_case
+        case = base
+        if self.slice_length_m is not None:
+            case = replace(case, slice_length_m=float(self.slice_length_m))
+        key = self._profile_key(w)
+        if key is None:
+            raise InputError("liner_state", w, f"has no liner profile (campaign states: {sorted(self.profiles)})")
+        fills = _charge_fillings(base)
+        total = sum(fills)
+        R, Ls = case.radius_m, case.slice_length_m
+        charge = []
+        for c, f in zip(base.charge, fills):
+            fill = f * J / total
+            count = max(1, int(round(fill * math.pi * R * R * Ls * (1 - BULK_POROSITY) / c.mean_volume_m3())))
+            charge.append(replace(c, count=count, filling_fraction=fill))
+        case = replace(case, charge=charge, initial_positions=None, profile=self.profiles[key],
+                       name=f"{self.name}@s{s:.4f}_J{J:.4f}_w{w:.4f}")
+        if self.numerics:
+            case = case.with_numerics(**self.numerics)
+        case = case.with_numerics(measure_revolutions=self.block_revolutions)
+        return case.with_speed(fraction_critical=float(s))
+
+    def grid_points(self) -> list[tuple]:
+        return [tuple(float(v) for v in p) for p in np.array(np.meshgrid(*self.axes.values(), indexing="ij")).reshape(3, -1).T]
+
+    def hash(self) -> str:
+        d = {"name": self.name, "base": self.base_case.hash(), "slice": self.slice_length_m,
+             "numerics": self.numerics, "blocks": self.blocks, "block_rev": self.block_revolutions,
+             "profiles": {str(k): np.round(p.nodes_m, 12).tolist() for k, p in sorted(self.profiles.items())}}
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+    def meta(self) -> dict:
+        """Mill facts for the table (full mill length, SI)."""
+        from .campaign import default_backing_radius_m
+        from .profile_evolution import wearable_area_m2
+
+        base = self.base_case
+        new = self.profiles[self._profile_key(0.0)] if self._profile_key(0.0) is not None else base.profile
+        backing = self.backing_radius_m or default_backing_radius_m(base)
+        rho_l = base.materials[base.liner_material].density_kg_m3
+        fills = _charge_fillings(base)
+        rho_bulk = sum(f * base.materials[c.material].density_kg_m3 * (1 - BULK_POROSITY)
+                       for c, f in zip(base.charge, fills)) / sum(fills)
+        wear_mass = rho_l * wearable_area_m2(new, backing) * base.full_length_m
+        return {"case_name": base.name, "case_hash": base.hash(), "inside_diameter_m": base.inside_diameter_m,
+                "full_length_m": base.full_length_m, "dem_slice_length_m": self.slice_length_m or base.slice_length_m,
+                "critical_speed_rad_s": base.critical_speed_rad_s,
+                "mill_internal_volume_m3": math.pi * base.radius_m ** 2 * base.full_length_m,
+                "charge_density_kg_m3": rho_bulk, "bulk_porosity": BULK_POROSITY,
+                "charge_class_shares": {c.name: f / sum(fills) for c, f in zip(base.charge, fills)},
+                "liner_density_kg_m3": rho_l, "backing_radius_m": backing,
+                "liner_mass_new_kg": wear_mass, "liner_wearable_mass_kg": wear_mass,
+                "lifter_count": base.lifters.count if base.lifters else 0,
+                "lifter_height_new_m": base.lifters.height_m if base.lifters else 0.0,
+                "wear_model": base.wear.models[0] if base.wear.models else None,
+                "archard_k_m3_per_J": base.wear.archard_k_m3_per_J}
+
+    # ------------------------------------------------------------------ reading
+    @classmethod
+    def from_toml(cls, path, progress: bool = False) -> "SweepSpec":
+        """Read a sweep file; runs its wear campaign first when the campaign directory is empty."""
+        from .case import _Table
+
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except OSError as exc:
+            raise InputError("sweep", str(path), f"cannot be read ({exc.strerror})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError("sweep", str(path), f"is not valid TOML ({exc})") from None
+        top = _Table(data, "")
+        name = top.get("name", "str", allowed="a non-empty string", check=lambda v: v.strip() != "")
+        case_file = top.get("case", "str", allowed="path of the base case TOML, relative to the sweep file")
+        base = MillCase.from_toml(path.parent / case_file)
+        at = top.sub("axes")
+        axes = {}
+        for k in STANDARD_AXES:
+            if k == "liner_state" and at.data.get(k) == "campaign":
+                axes[k] = "campaign"
+                at.used.add(k)
+                continue
+            axes[k] = at.get(k, "list", allowed="a list of at least two increasing numbers"
+                                                + (' or "campaign"' if k == "liner_state" else ""))
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in axes[k]):
+                raise InputError(at.name(k), axes[k], "must be numbers")
+        at.finish()
+        lt = top.sub("liner")
+        camp = lt.get("campaign", "str", allowed="a wear-campaign directory, relative to the sweep file")
+        backing = lt.get("backing_radius_m", "float", None, check=lambda v: v > 0, allowed="must be > 0 [m]")
+        campaign_plan = {
+            "speed_fraction_critical": lt.get("campaign_speed_fraction_critical", "float", None,
+                                              check=lambda v: 0 < v < 1.5, allowed="must be in (0, 1.5)"),
+            "filling_fraction": lt.get("campaign_filling_fraction", "float", None,
+                                       check=lambda v: 0 < v < 0.6, allowed="must be in (0, 0.6)"),
+            "to_fraction": lt.get("campaign_to_fraction", "float", None, check=lambda v: 0 < v < 1,
+                                  allowed="must be in (0, 1)"),
+            "snapshots": lt.get("campaign_snapshots", "int", None, check=lambda v: v >= 1, allowed="an integer >= 1"),
+        }
+        lt.finish()
+        camp_dir = path.parent / camp
+        if (camp_dir / "campaign.csv").exists():
+            profiles = read_campaign_profiles(camp_dir)
+        elif all(v is not None for v in campaign_plan.values()):
+            profiles = None                      # made by run_campaign() before the sweep
+        else:
+            raise InputError("liner.campaign", str(camp_dir),
+                             "has no campaign.csv; give liner.campaign_speed_fraction_critical, "
+                             "campaign_filling_fraction, campaign_to_fraction and campaign_snapshots to make it")
+        slice_len = top.get("slice_length_m", "float", None, check=lambda v: v > 0, allowed="must be > 0 [m]")
+        method = top.get("method", "str", "cubic", check=lambda v: v in ("cubic", "pchip"), allowed='"cubic" or "pchip"')
+        nt = top.sub("numerics", {})
+        numerics = {}
+        for k in NUMERICS_KEYS:
+            if nt.has(k):
+                v = nt.data[k]
+                numerics[k] = None if v == "auto" else v
+        for k in nt.data:
+            if k not in NUMERICS_KEYS:
+                raise InputError(nt.name(k), nt.data[k], f"unknown key; allowed: {', '.join(NUMERICS_KEYS)}")
+        mt = top.sub("measure", {})
+        blocks = mt.get("blocks", "int", 4, allowed="an integer >= 2")
+        block_rev = mt.get("block_revolutions", "float", 0.5, allowed="> 0 revolutions")
+        mt.finish()
+        ht = top.sub("holdout", {})
+        holdout = ht.get("points", "list", [], allowed="list of [s, J, w]")
+        for p in holdout:
+            if not (isinstance(p, list) and len(p) == 3 and all(isinstance(v, (int, float)) for v in p)):
+                raise InputError("holdout.points", p, "each point is [speed_fraction_critical, filling_fraction, liner_state]")
+        holdout = [tuple(map(float, p)) for p in holdout]
+        ht.finish()
+        top.finish()
+        if profiles is None:
+            profiles = run_campaign(name, base, camp_dir, campaign_plan, slice_len, numerics, blocks * block_rev,
+                                    backing, progress=progress)
+        if axes["liner_state"] == "campaign":
+            axes["liner_state"] = sorted(profiles)
+        return cls(name, base, axes, profiles, slice_len, numerics, blocks, block_rev, holdout, method,
+                   backing, str(path))
+
+
+def run_campaign(name, base: MillCase, out_dir, plan: dict, slice_length_m, numerics: dict, measure_revolutions,
+                 backing_radius_m=None, progress=False) -> dict:
+    """The wear campaign that gives a sweep its liner states: the base case at the campaign's speed and
+    filling, worn from new to ``to_fraction`` in ``snapshots`` equal steps (:func:`dem.campaign.wear_campaign`)."""
+    from .campaign import wear_campaign
+
+    tmp = SweepSpec(name, base, {"speed_fraction_critical": [0.5, 0.6], "filling_fraction": [0.2, 0.3],
+                                 "liner_state": [0.0, 1e-3]}, {0.0: base.profile, 1e-3: base.profile},
+                    slice_length_m, numerics, 2, measure_revolutions / 2)
+    case = tmp.point_case(plan["speed_fraction_critical"], plan["filling_fraction"], 0.0)
+    case = case.with_numerics(measure_revolutions=measure_revolutions)
+    if backing_radius_m is not None:
+        case = replace(case, backing_radius_m=backing_radius_m)
+    wear_campaign(case, plan["to_fraction"], plan["snapshots"], out_dir, progress=progress)
+    return read_campaign_profiles(out_dir)
+
+
+# ---------------------------------------------------------------------------------------- one point
+def outputs_of(result, case: MillCase) -> dict:
+    """Full-length outputs of one DEM measurement (a :class:`dem.DemResult`)."""
+    scale = case.full_length_m / case.slice_length_m
+    out = {"net_power_W": result.net_power_full_length_W, "torque_N_m": result.torque_N_m * scale,
+           "toe_angle_deg": result.toe_angle_deg, "shoulder_angle_deg": result.shoulder_angle_deg}
+    if result.wear_volume_rate_m3_s is not None:
+        out["wear_volume_rate_m3_s"] = result.wear_volume_rate_m3_s * scale
+        for r, v in result.wear_rate_by_region_m3_s.items():
+            out[f"wear_{r}_m3_s"] = v * scale
+    if result.useful_power_W:
+        out["useful_power_W"] = float(sum(result.useful_power_W.values())) * scale
+    if result.spectra:
+        for pt, comps in result.spectra.items():
+            for comp, d in comps.items():
+                out[f"collision_power_{pt}_{comp}_W"] = d["power_W"] * scale
+    return out
+
+
+def evaluate_point(spec: SweepSpec, point: tuple) -> dict:
+    """Run the DEM at one point: settle, spin up, then ``blocks`` measured blocks (one thread).
+    Returns {"point", "case_hash", "n_particles", "dt_s", "wall_s", "values", "errors"}."""
+    from .simulation import Simulation, measure, simulate
+
+    t0 = time.perf_counter()
+    case = spec.point_case(*point)
+    sim = Simulation(case, threads=1)
+    n_block = max(1, int(round(spec.block_revolutions * 2 * math.pi / case.speed_rad_s / sim.dt)))
+    blocks = [outputs_of(simulate(case, simulation=sim), case)]
+    for _ in range(spec.blocks - 1):
+        blocks.append(outputs_of(measure(sim, n_block), case))
+    names = blocks[0].keys()
+    arr = {k: np.array([b[k] for b in blocks], float) for k in names}
+    values = {k: float(np.mean(v)) for k, v in arr.items()}
+    errors = {k: float(np.std(v, ddof=1) / math.sqrt(len(v))) for k, v in arr.items()}
+    return {"point": list(point), "case_hash": case.hash(), "n_particles": sim.n, "dt_s": sim.dt,
+            "wall_s": time.perf_counter() - t0, "values": values, "errors": errors}
+
+
+# ---------------------------------------------------------------------------------------- checkpoints
+class Checkpoint:
+    """A directory of finished points (one JSON each, written atomically) of one sweep."""
+
+    def __init__(self, directory, spec_hash: str):
+        self.dir = Path(directory)
+        (self.dir / "points").mkdir(parents=True, exist_ok=True)
+        tag = self.dir / "sweep.json"
+        if tag.exists():
+            have = json.loads(tag.read_text()).get("spec_hash")
+            if have != spec_hash:
+                raise InputError("--checkpoint", str(self.dir),
+                                 f"holds points of another sweep (spec hash {have}, this sweep {spec_hash})")
+        else:
+            _atomic_write(tag, json.dumps({"spec_hash": spec_hash}))
+
+    @staticmethod
+    def key(point) -> str:
+        return hashlib.sha256(json.dumps([round(float(v), 10) for v in point]).encode()).hexdigest()[:16]
+
+    def path(self, point) -> Path:
+        return self.dir / "points" / f"{self.key(point)}.json"
+
+    def get(self, point):
+        p = self.path(point)
+        if p.exists():
+            return json.loads(p.read_text())
+        return None
+
+    def put(self, point, record) -> None:
+        _atomic_write(self.path(point), json.dumps(record))
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _evaluate_task(args):
+    spec, point, evaluator = args
+    return point, evaluator(spec, point)
+
+
+def run_points(spec: SweepSpec, points, checkpoint: Checkpoint, *, workers: int = 1, scheduler: str | None = None,
+               evaluator=evaluate_point, progress: bool = False) -> dict:
+    """Evaluate every point not yet in the checkpoint; returns point -> record for all points."""
+    points = [tuple(float(v) for v in p) for p in points]
+    done = {p: checkpoint.get(p) for p in points}
+    todo = [p for p in points if done[p] is None]
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(points), initial=len(points) - len(todo), unit="point", desc=spec.name)
+
+    def finish(p, rec):
+        checkpoint.put(p, rec)
+        done[p] = rec
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if not todo:
+            pass
+        elif scheduler is not None:
+            from distributed import Client, as_completed
+
+            with Client(scheduler) as client:
+                futures = [client.submit(evaluator, spec, p, pure=False) for p in todo]
+                index = {f.key: p for f, p in zip(futures, todo)}
+                for fut in as_completed(futures):
+                    finish(index[fut.key], fut.result())
+        elif workers <= 1:
+            for p in todo:
+                finish(p, evaluator(spec, p))
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
+
+            ctx = mp.get_context("spawn")        # fresh interpreters: no inherited numba threads
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                futs = [pool.submit(_evaluate_task, (spec, p, evaluator)) for p in todo]
+                for fut in cf_completed(futs):
+                    p, rec = fut.result()
+                    finish(p, rec)
+    finally:
+        if bar is not None:
+            bar.close()
+    return done
+
+
+def table_from_records(spec: SweepSpec, records: dict, axes: dict | None = None, wall_s: float | None = None) -> SurrogateTable:
+    """Assemble the grid's records into a SurrogateTable (outputs common to every point)."""
+    axes = axes or spec.axes
+    grid = [tuple(float(v) for v in p) for p in np.array(np.meshgrid(*axes.values(), indexing="ij")).reshape(3, -1).T]
+    shape = tuple(len(x) for x in axes.values())
+    recs = [records[p] for p in grid]
+    names = [k for k in recs[0]["values"] if all(k in r["values"] for r in recs)]
+    values = {k: np.array([r["values"][k] for r in recs]).reshape(shape) for k in names}
+    errors = {k: np.array([r["errors"][k] for r in recs]).reshape(shape) for k in names}
+    units = {k: OUTPUT_UNITS.get(k, "W" if k.endswith("_W") else "?") for k in names}
+    units.update({k: "1" for k in STANDARD_AXES})
+    prov = {"case_name": spec.base_case.name, "case_hash": spec.base_case.hash(), "sweep_hash": spec.hash(),
+            "sweep_file": spec.source_path, "engine_version": _engine_version(),
+            "numerics": {k: v for k, v in spec.numerics.items()}, "slice_length_m": spec.slice_length_m,
+            "blocks": spec.blocks, "block_revolutions": spec.block_revolutions,
+            "seed": spec.base_case.numerics.seed if "seed" not in spec.numerics else spec.numerics["seed"],
+            "points": len(grid), "point_wall_s_total": float(sum(r.get("wall_s", 0.0) for r in recs)),
+            "n_particles": [int(r.get("n_particles", 0)) for r in recs],
+            "date": time.strftime("%Y-%m-%d", time.gmtime())}
+    if wall_s is not None:
+        prov["build_wall_s"] = wall_s
+    return SurrogateTable(axes, values, errors, units, spec.meta(), prov, spec.method)
+
+
+def run_sweep(spec: SweepSpec, checkpoint_dir, *, workers: int = 1, scheduler: str | None = None,
+              evaluator=evaluate_point, progress: bool = False) -> SurrogateTable:
+    """Run (or resume) a sweep and return its table."""
+    t0 = time.perf_counter()
+    ck = Checkpoint(checkpoint_dir, spec.hash())
+    recs = run_points(spec, spec.grid_points(), ck, workers=workers, scheduler=scheduler, evaluator=evaluator,
+                      progress=progress)
+    return table_from_records(spec, recs, wall_s=time.perf_counter() - t0)
+
+
+# ---------------------------------------------------------------------------------------- error
+def holdout_errors(table: SurrogateTable, records: list) -> "pandas.DataFrame":
+    """Interpolation error at held-out DEM points: one row per point and output with the table's value,
+    the DEM's value and its standard error, the absolute and relative error (angles: absolute / 360 deg)
+    and the error over the DEM's standard error."""
+    import pandas as pd
+
+    rows = []
+    for rec in records:
+        p = rec["point"]
+        for k in table.outputs:
+            if k not in rec["values"]:
+                continue
+            v = float(table.evaluate(k, *p, extrapolation="raise"))
+            d = rec["values"][k]
+            se = rec["errors"][k]
+            rel = abs(v - d) / abs(d) if d != 0 else math.nan
+            if table.units.get(k) == "deg":          # angles: the error in degrees over a full turn
+                rel = abs(v - d) / 360.0
+            rows.append({"absolute_error": abs(v - d), "speed_fraction_critical": p[0], "filling_fraction": p[1], "liner_state": p[2],
+                         "output": k, "table": v, "dem": d, "dem_se": se, "relative_error": rel,
+                         "error_over_se": abs(v - d) / se if se > 0 else math.inf})
+    return pd.DataFrame(rows)
+
+
+def refine(spec: SweepSpec, checkpoint_dir, output: str, tolerance: float, *, max_points: int = 200,
+           workers: int = 1, scheduler: str | None = None, evaluator=evaluate_point, progress: bool = False):
+    """Adaptive refinement of the speed and filling axes for ``output``.
+
+    Each round probes the midpoint of every speed and filling interval (other coordinates at the centre
+    node of their axes; liner states stay the campaign's), compares the table with the DEM there, and
+    inserts the midpoint of the worst interval whose relative error exceeds ``tolerance`` (and, for a
+    noisy DEM, twice the probe's standard error) as a new grid line; the new line's points are run and
+    the table rebuilt. Stops when every probe is within tolerance or the grid would exceed ``max_points``.
+    Returns (table, history DataFrame).
+    """
+    import pandas as pd
+
+    ck = Checkpoint(checkpoint_dir, spec.hash())
+    axes = {k: np.asarray(v, float).copy() for k, v in spec.axes.items()}
+    history = []
+    round_ = 0
+    while True:
+        grid = [tuple(float(v) for v in p) for p in np.array(np.meshgrid(*axes.values(), indexing="ij")).reshape(3, -1).T]
+        recs = run_points(spec, grid, ck, workers=workers, scheduler=scheduler, evaluator=evaluator, progress=progress)
+        table = table_from_records(spec, recs, axes)
+        probes = []
+        for a in (0, 1):
+            x = axes[STANDARD_AXES[a]]
+            for i in range(len(x) - 1):
+                p = [float(v[len(v) // 2]) for v in axes.values()]
+                p[a] = 0.5 * (x[i] + x[i + 1])
+                probes.append((a, i, tuple(p)))
+        prec = run_points(spec, [p for _, _, p in probes], ck, workers=workers, scheduler=scheduler,
+                          evaluator=evaluator, progress=False)
+        worst = None
+        max_err = 0.0
+        for a, i, p in probes:
+            r = prec[p]
+            d, se = r["values"][output], r["errors"][output]
+            v = float(table.evaluate(output, *p))
+            err = abs(v - d) / max(abs(d), 1e-300)
+            max_err = max(max_err, err)
+            if err > tolerance and abs(v - d) > 2.0 * se and (worst is None or err > worst[0]):
+                worst = (err, a, p[a])
+        history.append({"round": round_, "points": math.prod(len(x) for x in axes.values()),
+                        "max_probe_relative_error": max_err, "refined_axis": None if worst is None else STANDARD_AXES[worst[1]],
+                        "inserted": None if worst is None else worst[2]})
+        if worst is None:
+            break
+        name = STANDARD_AXES[worst[1]]
+        n_new = math.prod(len(x) for x in axes.values()) // len(axes[name]) * (len(axes[name]) + 1)
+        if n_new > max_points:
+            break
+        axes[name] = np.sort(np.append(axes[name], worst[2]))
+        round_ += 1
+    return table, pd.DataFrame(history)
