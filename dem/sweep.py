@@ -67,6 +67,36 @@ def read_campaign_profiles(campaign_dir) -> dict:
     return out
 
 
+def _base_case(case_path: Path, overrides: dict) -> MillCase:
+    """The base case with the sweep's ``[case_overrides]`` merged in (tables merged key by key; a
+    ``charge`` table maps class names to the keys to change), validated as any case."""
+    if not overrides:
+        return MillCase.from_toml(case_path)
+    try:
+        data = tomllib.loads(Path(case_path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InputError("case", str(case_path), f"cannot be read ({exc})") from None
+
+    def merge(dst, src, where):
+        for k, v in src.items():
+            if k == "charge" and where == "case_overrides":
+                if not isinstance(v, dict):
+                    raise InputError("case_overrides.charge", v, "must map charge class names to tables of keys")
+                classes = {c.get("name"): c for c in dst.get("charge", [])}
+                for name, keys in v.items():
+                    if name not in classes:
+                        raise InputError(f"case_overrides.charge.{name}", name,
+                                         f"is not a charge class of the case ({', '.join(map(str, classes))})")
+                    classes[name].update(keys)
+            elif isinstance(v, dict) and isinstance(dst.get(k), dict):
+                merge(dst[k], v, f"{where}.{k}")
+            else:
+                dst[k] = v
+
+    merge(data, overrides, "case_overrides")
+    return MillCase.from_dict(data, base_dir=Path(case_path).parent, case_path=str(case_path))
+
+
 def _charge_fillings(case: MillCase) -> list[float]:
     """Bulk filling fraction of each charge class (given, or from its count)."""
     R, Ls = case.radius_m, case.slice_length_m
@@ -117,8 +147,8 @@ class SweepSpec:
         s, J, w = self.axes.values()
         if s[0] <= 0 or s[-1] > 1.5:
             raise InputError("axes.speed_fraction_critical", s.tolist(), "must be in (0, 1.5]")
-        if J[0] <= 0 or J[-1] >= 0.6:
-            raise InputError("axes.filling_fraction", J.tolist(), "must be in (0, 0.6)")
+        if J[0] <= 0 or J[-1] > 0.7:
+            raise InputError("axes.filling_fraction", J.tolist(), "must be in (0, 0.7]")
         for v in w:
             if self._profile_key(v) is None:
                 raise InputError("axes.liner_state", float(v),
@@ -215,7 +245,8 @@ class SweepSpec:
         top = _Table(data, "")
         name = top.get("name", "str", allowed="a non-empty string", check=lambda v: v.strip() != "")
         case_file = top.get("case", "str", allowed="path of the base case TOML, relative to the sweep file")
-        base = MillCase.from_toml(path.parent / case_file)
+        overrides = top.get("case_overrides", "table", {})
+        base = _base_case(path.parent / case_file, overrides)
         at = top.sub("axes")
         axes = {}
         for k in STANDARD_AXES:
@@ -235,7 +266,7 @@ class SweepSpec:
             "speed_fraction_critical": lt.get("campaign_speed_fraction_critical", "float", None,
                                               check=lambda v: 0 < v < 1.5, allowed="must be in (0, 1.5)"),
             "filling_fraction": lt.get("campaign_filling_fraction", "float", None,
-                                       check=lambda v: 0 < v < 0.6, allowed="must be in (0, 0.6)"),
+                                       check=lambda v: 0 < v <= 0.7, allowed="must be in (0, 0.7]"),
             "to_fraction": lt.get("campaign_to_fraction", "float", None, check=lambda v: 0 < v < 1,
                                   allowed="must be in (0, 1)"),
             "snapshots": lt.get("campaign_snapshots", "int", None, check=lambda v: v >= 1, allowed="an integer >= 1"),
