@@ -35,8 +35,11 @@ LAW_LINEAR = 1
 WALL_SLOTS = 4
 
 # Columns of the per-contact history: tangential spring (3), then the energy the contact has dissipated
-# so far in its normal and tangential components [J] (recorded into the spectra when it ends).
+# so far in its normal and tangential components [J] (recorded into the spectra when it ends). The two
+# energy columns exist only when a run records spectra (``HIST_COLS_SPRING`` columns otherwise: 48 bytes
+# per list pair less in the two list buffers); the kernels test ``hist.shape[1]``.
 HIST_COLS = 5
+HIST_COLS_SPRING = 3
 H_EN = 3
 H_ET = 4
 
@@ -52,7 +55,8 @@ D_MAX_OVERLAP = 1     # largest overlap / smaller radius this step [-]
 D_N_PP = 2            # particle–particle contacts
 D_N_PW = 3            # particle–liner contacts
 D_ELASTIC_E = 4       # elastic energy stored in normal springs [J] (only when asked)
-N_DIAG = 5
+D_DISP2 = 5           # largest squared displacement since the list build after a merged drift [m^2]
+N_DIAG = 6
 
 # Two liner faces whose normals differ by less than 10 degrees count as one contact (a joint of the
 # polygonal shell), see compute_forces.
@@ -97,19 +101,81 @@ def max_displacement_sq(pos, pos_ref, length):
     return m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan_items(i, xi, yi, zi, ri, q0, q1, pos, radius, length, half, skin, cell_items, out_j, k, cap):
+    for q in range(q0, q1):
+        j = cell_items[q]
+        if j <= i:
+            continue
+        dx = xi - pos[j, 0]
+        dy = yi - pos[j, 1]
+        dz = _min_image(zi - pos[j, 2], length, half)
+        cut = ri + radius[j] + skin
+        if dx * dx + dy * dy + dz * dz < cut * cut:
+            if k < cap:
+                out_j[k] = j
+            k += 1
+    return k
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
+              zlo, zhi, out_j, k0, cap):
+    """Pairs (i, j > i) closer than r_i + r_j + skin from the 27 (or fewer) cells around i; writes the
+    j into ``out_j[k0:]`` while below ``cap`` and returns how many were found. Cells are numbered with
+    z fastest, so the items of the cells along z next to i are one contiguous run (plus one cell across
+    the periodic boundary)."""
+    ncx = cell_count.shape[0]
+    ncy = cell_count.shape[1]
+    ncz = cell_count.shape[2]
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    zi = pos[i, 2]
+    ri = radius[i]
+    cx = cell_of[i, 0]
+    cy = cell_of[i, 1]
+    cz = cell_of[i, 2]
+    c_lo = cz + zlo
+    c_hi = cz + zhi
+    m_lo = max(c_lo, 0)
+    m_hi = min(c_hi, ncz - 1)
+    wrap = -1
+    if c_lo < 0 and ncz - 1 > m_hi:
+        wrap = ncz - 1
+    elif c_hi >= ncz and m_lo > 0:
+        wrap = 0
+    k = k0
+    for a in range(max(cx - 1, 0), min(cx + 2, ncx)):
+        for b in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            q0 = cell_first[a, b, m_lo]
+            q1 = cell_first[a, b, m_hi] + cell_count[a, b, m_hi]
+            k = _scan_items(i, xi, yi, zi, ri, q0, q1, pos, radius, length, half, skin, cell_items, out_j, k, cap)
+            if wrap >= 0:
+                q0 = cell_first[a, b, wrap]
+                q1 = q0 + cell_count[a, b, wrap]
+                k = _scan_items(i, xi, yi, zi, ri, q0, q1, pos, radius, length, half, skin, cell_items, out_j,
+                                k, cap)
+    return k - k0
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
 def build_neighbours(pos, radius, length, box_half, skin, cell_size,
                      old_start, old_j, old_hist, new_start, new_j, new_hist,
                      cell_of, cell_count, cell_first, cell_items):
     """Half Verlet list (j > i) of pairs closer than r_i + r_j + skin, built from a cell list.
 
-    Tangential history of pairs present in the old list is carried over. Returns the number of pairs,
-    or -(pairs needed) when ``new_j`` is too small (nothing usable is written then).
+    The particles are sorted into cells serially (a counting sort, O(N)); the pair search runs in
+    parallel over particles in two passes (count the pairs of each row, prefix sum, fill the rows), so
+    the list is the same for any number of threads. Each row is sorted by j, and the tangential history
+    of pairs present in the old list is carried over by a merge with the old (sorted) row. Returns the
+    number of pairs, or -(pairs needed) when ``new_j`` is too small (nothing usable is written then).
+    ``new_start`` doubles as the per-row count of the first pass.
     """
     n = pos.shape[0]
     ncx = cell_count.shape[0]
     ncy = cell_count.shape[1]
     ncz = cell_count.shape[2]
+    nh = new_hist.shape[1]
     # counting sort of particles into cells
     for a in range(ncx):
         for b in range(ncy):
@@ -141,67 +207,47 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
         cell_count[cx, cy, cz] += 1
 
     # z offsets without double counting when there are fewer than three cells along z
-    if ncz >= 3:
-        zoffs = np.array([-1, 0, 1])
-    elif ncz == 2:
-        zoffs = np.array([0, 1])
-    else:
-        zoffs = np.array([0])
-    cap = new_j.shape[0]
+    zlo = -1 if ncz >= 3 else 0
+    zhi = 1 if ncz >= 2 else 0
     half = 0.5 * length
-    k = 0
+    cap = new_j.shape[0]
+    # pass 1: pairs per row
+    for i in prange(n):
+        new_start[i + 1] = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first,
+                                     cell_items, zlo, zhi, new_j, 0, 0)
+    new_start[0] = 0
     for i in range(n):
-        new_start[i] = k
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        ri = radius[i]
-        cx = cell_of[i, 0]
-        cy = cell_of[i, 1]
-        cz = cell_of[i, 2]
-        row0 = k
-        for a in range(max(cx - 1, 0), min(cx + 2, ncx)):
-            for b in range(max(cy - 1, 0), min(cy + 2, ncy)):
-                for zo in zoffs:
-                    c = (cz + zo) % ncz
-                    s = cell_first[a, b, c]
-                    for q in range(s, s + cell_count[a, b, c]):
-                        j = cell_items[q]
-                        if j <= i:
-                            continue
-                        dx = xi - pos[j, 0]
-                        dy = yi - pos[j, 1]
-                        dz = _min_image(zi - pos[j, 2], length, half)
-                        cut = ri + radius[j] + skin
-                        if dx * dx + dy * dy + dz * dz < cut * cut:
-                            if k < cap:
-                                new_j[k] = j
-                            k += 1
-        if k <= cap:
-            # sort the row by j (deterministic order, independent of the cell layout) ...
-            for p in range(row0 + 1, k):
-                jj = new_j[p]
-                q = p - 1
-                while q >= row0 and new_j[q] > jj:
-                    new_j[q + 1] = new_j[q]
-                    q -= 1
-                new_j[q + 1] = jj
-            # ... and carry the contact history over from the old row (also sorted): a merge
-            m = old_start[i]
-            m_end = old_start[i + 1]
-            for p in range(row0, k):
-                jj = new_j[p]
-                while m < m_end and old_j[m] < jj:
-                    m += 1
-                if m < m_end and old_j[m] == jj:
-                    for hc in range(HIST_COLS):
-                        new_hist[p, hc] = old_hist[m, hc]
-                else:
-                    for hc in range(HIST_COLS):
-                        new_hist[p, hc] = 0.0
-    new_start[n] = k
+        new_start[i + 1] += new_start[i]
+    k = new_start[n]
     if k > cap:
         return -k
+    # pass 2: fill, sort and carry the history over, row by row
+    for i in prange(n):
+        row0 = new_start[i]
+        row1 = new_start[i + 1]
+        _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
+                  zlo, zhi, new_j, row0, row1)
+        # sort the row by j (deterministic order, independent of the cell layout) ...
+        for p in range(row0 + 1, row1):
+            jj = new_j[p]
+            q = p - 1
+            while q >= row0 and new_j[q] > jj:
+                new_j[q + 1] = new_j[q]
+                q -= 1
+            new_j[q + 1] = jj
+        # ... and carry the contact history over from the old row (also sorted): a merge
+        m = old_start[i]
+        m_end = old_start[i + 1]
+        for p in range(row0, row1):
+            jj = new_j[p]
+            while m < m_end and old_j[m] < jj:
+                m += 1
+            if m < m_end and old_j[m] == jj:
+                for hc in range(nh):
+                    new_hist[p, hc] = old_hist[m, hc]
+            else:
+                for hc in range(nh):
+                    new_hist[p, hc] = 0.0
     return k
 
 
@@ -305,8 +351,9 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
     # energy taken from the relative motion: normal = dashpot work (the spring returns its energy by the
     # end of the contact); tangential = signed work of Ft, which includes whatever the spring still
     # holds when the contact ends (that energy is dropped with the history, so it is lost as well)
-    hist[hrow, H_EN] += out[8] * dt
-    hist[hrow, H_ET] -= (ftx * vtx + fty * vty + ftz * vtz) * dt
+    if hist.shape[1] > H_ET:
+        hist[hrow, H_EN] += out[8] * dt
+        hist[hrow, H_ET] -= (ftx * vtx + fty * vty + ftz * vtz) * dt
     if law == LAW_HERTZ:
         out[6] = 0.4 * kn * delta * delta          # U = 8/15 Y* sqrt(R*) d^(5/2) = 2/5 kn d^2
     else:
@@ -350,8 +397,13 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                    bin_start, bin_items, r_inner_min, theta, omega_drum,
                    wall_seg, wall_hist, wall_hist_new, seg_t, aw_t, finnie_k, kind,
                    cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps, want_energy, diag,
-                   fbuf, cbuf, dbuf, scr, scr_i, scr_g):
-    """Contact and body forces on every particle for the current positions and velocities.
+                   fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, kick_half_dt, drift_dt,
+                   zimage, pos_ref, disp_buf):
+    """Contact and body forces on every particle for the current positions and velocities; with
+    ``kick_half_dt`` != 0 also the closing half kick of velocity Verlet (v += F / m x kick_half_dt), done
+    in the same parallel pass that sums the thread buffers, and with ``drift_dt`` != 0 the opening half
+    kick and the drift of the next step as well (one parallel pass per step less; ``diag[D_DISP2]``
+    then holds the largest squared displacement since the last list build, ``disp_buf`` is scratch).
 
     Work is split into ``fbuf.shape[0]`` blocks of consecutive particles, one per thread; each block
     writes only its own buffers (``fbuf[t]`` force and torque, ``cbuf[t]`` contact counts, ``dbuf[t]``
@@ -372,6 +424,7 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
     n = pos.shape[0]
     half = 0.5 * length
     nt = fbuf.shape[0]
+    nh = nb_hist.shape[1]
     # blocks of consecutive particles with equal work, estimated cheaply: list pairs, plus 4 for a
     # particle that touched the liner last step (a half list gives low indices more pairs, and the start
     # order correlates index with position)
@@ -397,12 +450,8 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
     for th in prange(nt):
         lo = bounds[th]
         hi = bounds[th + 1]
-        F = fbuf[th]
+        F = fbuf[th]                       # zero on entry: the sum below clears what it has read
         C = cbuf[th]
-        for i in range(n):
-            for q in range(6):
-                F[i, q] = 0.0
-            C[i] = 0
         spec = spec_t[th]
         class_spec = cspec_t[th]
         angle_wear = aw_t[th]
@@ -428,14 +477,14 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                 rsum = ri + rj
                 d2 = dx * dx + dy * dy + dz * dz
                 if d2 >= rsum * rsum:
-                    if nb_hist[k, H_EN] > 0.0 or nb_hist[k, H_ET] > 0.0:
+                    if nh > H_ET and (nb_hist[k, H_EN] > 0.0 or nb_hist[k, H_ET] > 0.0):
                         kk = kind[i] + kind[j]
                         ref = i if mass[i] < mass[j] else j
                         if kk == 1:
                             ref = i if kind[i] == 1 else j                # the rock of a ball-rock pair
                         _record_collision(spec, class_spec, spec_par, kk, nb_hist[k, H_EN], nb_hist[k, H_ET],
                                           mass[ref], cls[ref])
-                    for c in range(HIST_COLS):
+                    for c in range(nh):
                         nb_hist[k, c] = 0.0
                     continue
                 d = math.sqrt(d2)
@@ -507,7 +556,7 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
             rr = math.sqrt(xi * xi + yi * yi)
             if rr < r_inner_min - ri:
                 for s in range(nslots):
-                    if wall_seg[i, s] >= 0:
+                    if wall_seg[i, s] >= 0 and nh > H_ET:
                         _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
                                           wall_hist[i, s, H_ET], mass[i], cls[i])
                     wall_seg[i, s] = -1
@@ -609,11 +658,11 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                             slot = s
                             break
                 if slot >= 0:
-                    for hc in range(HIST_COLS):
+                    for hc in range(nh):
                         wh[c, hc] = wall_hist[i, slot, hc]
                     wall_seg[i, slot] = -2          # claimed
                 else:
-                    for hc in range(HIST_COLS):
+                    for hc in range(nh):
                         wh[c, hc] = 0.0
                 # back to the lab frame
                 cnx = c_geo[c, 0]
@@ -675,13 +724,13 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                     e_el += out[6]
             # contacts of the last step that found no successor have ended
             for s in range(nslots):
-                if wall_seg[i, s] >= 0:
+                if wall_seg[i, s] >= 0 and nh > H_ET:
                     _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
                                       wall_hist[i, s, H_ET], mass[i], cls[i])
             for s in range(nslots):
                 if s < nc:
                     wall_seg[i, s] = c_seg[s]
-                    for hc in range(HIST_COLS):
+                    for hc in range(nh):
                         wall_hist[i, s, hc] = wh[s, hc]
                 else:
                     wall_seg[i, s] = -1
@@ -707,12 +756,42 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
             ty += fbuf[t, i, 4]
             tz += fbuf[t, i, 5]
             cc += cbuf[t, i]
+            for q in range(6):
+                fbuf[t, i, q] = 0.0
+            cbuf[t, i] = 0
         force[i, 0] = fx
         force[i, 1] = fy
         force[i, 2] = fz
         torque[i, 0] = tx
         torque[i, 1] = ty
         torque[i, 2] = tz
+        if kick_half_dt != 0.0:
+            a = kick_half_dt * inv_mass[i]
+            b = kick_half_dt * inv_inertia[i]
+            if drift_dt != 0.0:
+                a *= 2.0                   # this step's closing and the next step's opening half kick
+                b *= 2.0
+            vel[i, 0] += a * fx
+            vel[i, 1] += a * fy
+            vel[i, 2] += a * fz
+            omg[i, 0] += b * tx
+            omg[i, 1] += b * ty
+            omg[i, 2] += b * tz
+            if drift_dt != 0.0:
+                pos[i, 0] += drift_dt * vel[i, 0]
+                pos[i, 1] += drift_dt * vel[i, 1]
+                z = pos[i, 2] + drift_dt * vel[i, 2]
+                if z < 0.0 or z >= length:
+                    kz = math.floor(z / length)
+                    z = z - length * kz
+                    if z >= length:
+                        z = 0.0
+                    zimage[i] += int(kz)
+                pos[i, 2] = z
+                ddx = pos[i, 0] - pos_ref[i, 0]
+                ddy = pos[i, 1] - pos_ref[i, 1]
+                ddz = _min_image(z - pos_ref[i, 2], length, half)
+                disp_buf[i] = ddx * ddx + ddy * ddy + ddz * ddz
         coord[i] = cc
         free_steps[i] = 0 if cc > 0 else free_steps[i] + 1
     diag[:] = 0.0
@@ -722,11 +801,17 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
         diag[D_N_PP] += dbuf[t, D_N_PP]
         diag[D_N_PW] += dbuf[t, D_N_PW]
         diag[D_ELASTIC_E] += dbuf[t, D_ELASTIC_E]
+    if kick_half_dt != 0.0 and drift_dt != 0.0:
+        m = 0.0
+        for i in range(n):
+            if disp_buf[i] > m:
+                m = disp_buf[i]
+        diag[D_DISP2] = m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", parallel=True)
 def kick(vel, omg, force, torque, inv_mass, inv_inertia, half_dt):
-    for i in range(vel.shape[0]):
+    for i in prange(vel.shape[0]):
         a = half_dt * inv_mass[i]
         vel[i, 0] += a * force[i, 0]
         vel[i, 1] += a * force[i, 1]
@@ -744,6 +829,44 @@ def drift(pos, vel, dt, length, zimage):
         pos[i, 1] += dt * vel[i, 1]
         pos[i, 2] += dt * vel[i, 2]
     wrap_z(pos, length, zimage)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def kick_drift(pos, vel, omg, force, torque, inv_mass, inv_inertia, half_dt, dt, length, zimage, pos_ref,
+               disp2):
+    """First half kick, drift and periodic wrap in one parallel pass over the particles; returns the
+    largest squared displacement since the last list build (``disp2``: per-particle scratch). The loop
+    is split finely by the scheduler (no fixed blocks), so a thread that the OS holds back delays it least."""
+    n = pos.shape[0]
+    half = 0.5 * length
+    for i in prange(n):
+        a = half_dt * inv_mass[i]
+        vel[i, 0] += a * force[i, 0]
+        vel[i, 1] += a * force[i, 1]
+        vel[i, 2] += a * force[i, 2]
+        b = half_dt * inv_inertia[i]
+        omg[i, 0] += b * torque[i, 0]
+        omg[i, 1] += b * torque[i, 1]
+        omg[i, 2] += b * torque[i, 2]
+        pos[i, 0] += dt * vel[i, 0]
+        pos[i, 1] += dt * vel[i, 1]
+        z = pos[i, 2] + dt * vel[i, 2]
+        if z < 0.0 or z >= length:
+            k = math.floor(z / length)
+            z = z - length * k
+            if z >= length:
+                z = 0.0
+            zimage[i] += int(k)
+        pos[i, 2] = z
+        dx = pos[i, 0] - pos_ref[i, 0]
+        dy = pos[i, 1] - pos_ref[i, 1]
+        dz = _min_image(z - pos_ref[i, 2], length, half)
+        disp2[i] = dx * dx + dy * dy + dz * dz
+    m = 0.0
+    for i in range(n):
+        if disp2[i] > m:
+            m = disp2[i]
+    return m
 
 
 @njit(cache=True, error_model="numpy")
@@ -844,6 +967,22 @@ def sample_charge(pos, vel, mass, free_steps, free_min_steps, r_annulus_in, r_an
 N_SAMPLE_COLS = 10
 
 
+@njit(cache=True, error_model="numpy", parallel=True)
+def take_list(npairs, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b, pos, pos_ref):
+    """Make the freshly built list (``*_b``) the current one and remember the positions it was built at."""
+    for i in prange(nb_start.shape[0]):
+        nb_start[i] = nb_start_b[i]
+    nh = nb_hist.shape[1]
+    for k in prange(npairs):
+        nb_j[k] = nb_j_b[k]
+        for c in range(nh):
+            nb_hist[k, c] = nb_hist_b[k, c]
+    for i in prange(pos.shape[0]):
+        pos_ref[i, 0] = pos[i, 0]
+        pos_ref[i, 1] = pos[i, 1]
+        pos_ref[i, 2] = pos[i, 2]
+
+
 @njit(cache=True, error_model="numpy")
 def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
               pos, vel, omg, force, torque, radius, mass, inertia, inv_mass, inv_inertia, mat, zimage,
@@ -875,11 +1014,16 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
     nsample = int(state[7])
     interval_sum = 0.0
     interval_n = 0
+    disp_buf = np.empty(pos.shape[0])
+    pending = False          # this step's opening kick and drift were done with the last step's forces
+    disp2 = 0.0
     for s in range(nsteps):
-        kick(vel, omg, force, torque, inv_mass, inv_inertia, half_dt)
-        drift(pos, vel, dt, length, zimage)
+        if not pending:
+            disp2 = kick_drift(pos, vel, omg, force, torque, inv_mass, inv_inertia, half_dt, dt, length, zimage,
+                               pos_ref, disp_buf)
+        pending = False
         theta += omega_drum * dt
-        if max_displacement_sq(pos, pos_ref, length) > skin_half_sq:
+        if disp2 > skin_half_sq:
             npairs = build_neighbours(pos, radius, length, box_half, skin, cell_size,
                                       nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,
                                       cell_of, cell_count, cell_first, cell_items)
@@ -894,26 +1038,24 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
                 state[5] += tsum
                 state[7] = nsample
                 return
-            for i in range(nb_start.shape[0]):
-                nb_start[i] = nb_start_b[i]
-            for k in range(npairs):
-                nb_j[k] = nb_j_b[k]
-                for c in range(HIST_COLS):
-                    nb_hist[k, c] = nb_hist_b[k, c]
-            for i in range(pos.shape[0]):
-                pos_ref[i, 0] = pos[i, 0]
-                pos_ref[i, 1] = pos[i, 1]
-                pos_ref[i, 2] = pos[i, 2]
+            take_list(npairs, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b, pos, pos_ref)
             state[1] += 1
             state[2] = npairs
         is_sample = sample_every > 0 and (step0 + s + 1) % sample_every == 0
+        # merge the next step's opening kick and drift into this step's force pass, except on sampling
+        # steps (the samples need the velocities at the full step) and at the end of the call
+        merge = (not is_sample) and s + 1 < nsteps
+        drift_dt = dt if merge else 0.0
         compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                        nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
                        liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
                        r_inner_min, theta, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t, aw_t,
                        finnie_k, kind, cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps,
-                       is_sample, diag, fbuf, cbuf, dbuf, scr, scr_i, scr_g)
-        kick(vel, omg, force, torque, inv_mass, inv_inertia, half_dt)
+                       is_sample, diag, fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, half_dt,
+                       drift_dt, zimage, pos_ref, disp_buf)
+        if merge:
+            disp2 = diag[D_DISP2]
+            pending = True
         tq = diag[D_TORQUE_Z]
         tsum += tq
         interval_sum += tq
@@ -921,6 +1063,10 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
         if diag[D_MAX_OVERLAP] > state[6]:
             state[6] = diag[D_MAX_OVERLAP]
         if diag[D_MAX_OVERLAP] > overlap_limit or not math.isfinite(tq):
+            if merge:
+                # take back the next step's drift and opening kick: the state is that of step s + 1
+                drift(pos, vel, -dt, length, zimage)
+                kick(vel, omg, force, torque, inv_mass, inv_inertia, -half_dt)
             state[0] = theta
             state[3] = 2 if math.isfinite(tq) else 3
             state[4] = s + 1

@@ -31,8 +31,9 @@ def toe_shoulder_deg(angle_hist, threshold=0.5):
     from the downward vertical (the drum turns counter-clockwise, so the rising side is positive). The
     charge is the contiguous run of bins around the densest bin whose occupation (3-bin circular mean) is
     at least ``threshold`` of the peak; the shoulder is its end on the rising side, the toe its end on the
-    other, each interpolated linearly at the threshold crossing. Returns (toe, shoulder); NaN when the
-    annulus is empty or the charge fills the whole circle (centrifuged).
+    other, each interpolated linearly at the threshold crossing. Returns (toe, shoulder); (-180, 180)
+    when the charge fills the whole circle (centrifuged: it reaches all the way round); NaN only when the
+    annulus is empty.
     """
     h = np.asarray(angle_hist, np.float64)
     nb = h.size
@@ -42,7 +43,7 @@ def toe_shoulder_deg(angle_hist, threshold=0.5):
     peak = int(np.argmax(s))
     level = threshold * s[peak]
     if np.all(s >= level):
-        return math.nan, math.nan
+        return -180.0, 180.0
     width = 360.0 / nb
     centre = lambda k: -180.0 + (k + 0.5) * width
 

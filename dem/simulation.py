@@ -152,7 +152,7 @@ class Simulation:
         self.inv_mass = 1.0 / self.mass
         self.inv_inertia = 1.0 / self.inertia
         self.mat = mat_of_class[cls]
-        self.zimage = np.zeros(n, np.int64)
+        self.zimage = np.zeros(n, np.int32)
         # contact tables
         self.law = K.LAW_HERTZ if case.contact_law == "hertz_mindlin" else K.LAW_LINEAR
         self.ystar, self.gstar, self.cdamp, self.mu, self.mu_r = pair_tables(names, case.materials, case.pairs)
@@ -169,35 +169,37 @@ class Simulation:
         self.box_half = case.profile.max_radius_m() + dmax
         ncell_xy = max(1, int(2.0 * self.box_half / self.cell_size))
         ncell_z = max(1, int(L / self.cell_size))
-        self.cell_count = np.zeros((ncell_xy, ncell_xy, ncell_z), np.int64)
+        self.cell_count = np.zeros((ncell_xy, ncell_xy, ncell_z), np.int32)
         self.cell_first = np.zeros_like(self.cell_count)
         self.cell_items = np.zeros(n, np.int32)
-        self.cell_of = np.zeros((n, 3), np.int64)
+        self.cell_of = np.zeros((n, 3), np.int32)
         # cells are indexed with cell_size = cut-off and clamped: the last cell along each axis is
         # longer, so every cell is at least one cut-off wide
+        # contact history: tangential spring, plus the two energy columns only when spectra are recorded
+        self.hist_cols = K.HIST_COLS if case.spectra.record else K.HIST_COLS_SPRING
         cap = 6 * n + 64                 # grows when a dense charge needs more
         self._alloc_pairs(cap)
         self.pos_ref = pos.copy()
-        self.wall_seg = np.full((n, K.WALL_SLOTS), -1, np.int64)
-        self.wall_hist = np.zeros((n, K.WALL_SLOTS, K.HIST_COLS))
-        self.kind = np.array([0 if c.kind == "ball" else 1 for c in case.charge], np.int64)[cls]
+        self.wall_seg = np.full((n, K.WALL_SLOTS), -1, np.int32)
+        self.wall_hist = np.zeros((n, K.WALL_SLOTS, self.hist_cols))
+        self.kind = np.array([0 if c.kind == "ball" else 1 for c in case.charge], np.int32)[cls]
         sp = case.spectra
         nt = self.nthreads
         self.spec_t = np.zeros((nt, len(K.PAIR_TYPES), len(K.SPEC_COMPONENTS), 4, sp.bins + 2))
         self.cspec_t = np.zeros((nt, len(case.charge), 2, sp.bins + 2))
         self.fbuf = np.zeros((nt, n, 6))
-        self.cbuf = np.zeros((nt, n), np.int64)
+        self.cbuf = np.zeros((nt, n), np.int32)
         self.dbuf = np.zeros((nt, K.N_DIAG))
         # per-thread scratch, rows padded to 256 bytes so that threads never share a cache line
         self.scr = np.zeros((nt, 32))
         self.scr_i = np.zeros((nt, 32), np.int64)
         self.scr_g = np.zeros((nt, K.WALL_SLOTS, 8))
-        self.wall_hist_new = np.zeros((nt, K.WALL_SLOTS, K.HIST_COLS))
+        self.wall_hist_new = np.zeros((nt, K.WALL_SLOTS, self.hist_cols))
         self.spec_par = np.array([math.log10(sp.energy_min_J), sp.bins_per_decade,
                                   math.log10(sp.specific_energy_min_J_kg), 0.0])
         self.finnie_k = float(case.wear.finnie_force_ratio)
-        self.coord = np.zeros(n, np.int64)
-        self.free_steps = np.zeros(n, np.int64)
+        self.coord = np.zeros(n, np.int32)
+        self.free_steps = np.zeros(n, np.int32)
         # free flight: no contact for longer than the time to fall one (smallest) diameter from rest
         self.free_flight_min_s = math.sqrt(2.0 * float(diam.min()) / GRAVITY_M_S2)
         self.free_min_steps = max(1, int(math.ceil(self.free_flight_min_s / self.dt)))
@@ -223,7 +225,13 @@ class Simulation:
             return a[:, :3], a[:, 3], cls
         from .packing import random_packing
 
-        return random_packing(case, np.random.default_rng(case.numerics.seed))
+        pos, diam, cls = random_packing(case, np.random.default_rng(case.numerics.seed))
+        # spatial order: particles numbered by cell of the largest diameter, the axial cell slowest, so
+        # that neighbours sit close in memory (a long slice mixes along its axis only slowly); the packing's
+        # own order (lowest first, random along each height) is arbitrary
+        h = float(diam.max())
+        key = np.lexsort((np.floor(pos[:, 0] / h), np.floor(pos[:, 1] / h), np.floor(pos[:, 2] / h)))
+        return pos[key], diam[key], cls[key]
 
     def set_profile(self, profile):
         """Use a (new or worn) liner profile from now on."""
@@ -249,14 +257,14 @@ class Simulation:
         n = self.n
         self.nb_start = np.zeros(n + 1, np.int64)
         self.nb_j = np.zeros(cap, np.int32)
-        self.nb_hist = np.zeros((cap, K.HIST_COLS))
+        self.nb_hist = np.zeros((cap, self.hist_cols))
         self.nb_start_b = np.zeros(n + 1, np.int64)
         self.nb_j_b = np.zeros(cap, np.int32)
-        self.nb_hist_b = np.zeros((cap, K.HIST_COLS))
+        self.nb_hist_b = np.zeros((cap, self.hist_cols))
 
     def _grow_pairs(self, needed):
         old = (self.nb_start.copy(), self.nb_j.copy(), self.nb_hist.copy())
-        self._alloc_pairs(int(needed * 1.5) + 64)
+        self._alloc_pairs(int(needed * 1.25) + 64)
         self.nb_start[:] = old[0]
         m = old[0][-1]
         self.nb_j[:m] = old[1][:m]
@@ -288,7 +296,9 @@ class Simulation:
                          omega, self.wall_seg, self.wall_hist, self.wall_hist_new, np.zeros_like(self.seg_t),
                          np.zeros_like(self.aw_t), self.finnie_k, self.kind, self.classes, self.spec_t, self.cspec_t,
                          self.spec_par, 0.0, self.force, self.torque, self.coord, np.zeros_like(self.free_steps),
-                         False, diag, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g)
+                         False, diag, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g,
+                         self.inv_mass, self.inv_inertia, 0.0, 0.0, self.zimage, self.pos_ref,
+                         np.empty(self.n))
 
     # ------------------------------------------------------------------ running
     @property
@@ -410,6 +420,8 @@ class Simulation:
     def open_contact_energy_J(self) -> float:
         """Energy [J] dissipated so far by contacts that have not ended (not yet in the spectra)."""
         k = int(self.nb_start[-1])
+        if self.hist_cols <= K.H_ET:
+            raise InputError("spectra.record", False, "open contact energies are kept only when spectra are recorded")
         open_pairs = self.nb_hist[:k, K.H_EN].sum() + self.nb_hist[:k, K.H_ET].sum()
         live = self.wall_seg >= 0
         return float(open_pairs + self.wall_hist[..., K.H_EN][live].sum() + self.wall_hist[..., K.H_ET][live].sum())
