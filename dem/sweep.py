@@ -128,6 +128,7 @@ class SweepSpec:
     method: str = "cubic"
     backing_radius_m: float | None = None
     source_path: str | None = None
+    coarse_grain_ratio: float = 1.0
 
     def __post_init__(self):
         if tuple(self.axes) != STANDARD_AXES:
@@ -192,6 +193,10 @@ class SweepSpec:
         if self.numerics:
             case = case.with_numerics(**self.numerics)
         case = case.with_numerics(measure_revolutions=self.block_revolutions)
+        if self.coarse_grain_ratio > 1.0:
+            from .coarse_grain import coarse_grain
+
+            case = coarse_grain(case, self.coarse_grain_ratio)
         return case.with_speed(fraction_critical=float(s))
 
     def grid_points(self) -> list[tuple]:
@@ -200,6 +205,7 @@ class SweepSpec:
     def hash(self) -> str:
         d = {"name": self.name, "base": self.base_case.hash(), "slice": self.slice_length_m,
              "numerics": self.numerics, "blocks": self.blocks, "block_rev": self.block_revolutions,
+             **({"coarse_grain_ratio": self.coarse_grain_ratio} if self.coarse_grain_ratio != 1.0 else {}),
              "profiles": {str(k): np.round(p.nodes_m, 12).tolist() for k, p in sorted(self.profiles.items())}}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -283,6 +289,7 @@ class SweepSpec:
                              "campaign_filling_fraction, campaign_to_fraction and campaign_snapshots to make it")
         slice_len = top.get("slice_length_m", "float", None, check=lambda v: v > 0, allowed="must be > 0 [m]")
         method = top.get("method", "str", "cubic", check=lambda v: v in ("cubic", "pchip"), allowed='"cubic" or "pchip"')
+        cg = top.get("coarse_grain_ratio", "float", 1.0, check=lambda v: v >= 1.0, allowed="must be >= 1 (seed 004)")
         nt = top.sub("numerics", {})
         numerics = {}
         for k in NUMERICS_KEYS:
@@ -306,22 +313,22 @@ class SweepSpec:
         top.finish()
         if profiles is None:
             profiles = run_campaign(name, base, camp_dir, campaign_plan, slice_len, numerics, blocks * block_rev,
-                                    backing, progress=progress)
+                                    backing, progress=progress, coarse_grain_ratio=cg)
         if axes["liner_state"] == "campaign":
             axes["liner_state"] = sorted(profiles)
         return cls(name, base, axes, profiles, slice_len, numerics, blocks, block_rev, holdout, method,
-                   backing, str(path))
+                   backing, str(path), cg)
 
 
 def run_campaign(name, base: MillCase, out_dir, plan: dict, slice_length_m, numerics: dict, measure_revolutions,
-                 backing_radius_m=None, progress=False) -> dict:
+                 backing_radius_m=None, progress=False, coarse_grain_ratio: float = 1.0) -> dict:
     """The wear campaign that gives a sweep its liner states: the base case at the campaign's speed and
     filling, worn from new to ``to_fraction`` in ``snapshots`` equal steps (:func:`dem.campaign.wear_campaign`)."""
     from .campaign import wear_campaign
 
     tmp = SweepSpec(name, base, {"speed_fraction_critical": [0.5, 0.6], "filling_fraction": [0.2, 0.3],
                                  "liner_state": [0.0, 1e-3]}, {0.0: base.profile, 1e-3: base.profile},
-                    slice_length_m, numerics, 2, measure_revolutions / 2)
+                    slice_length_m, numerics, 2, measure_revolutions / 2, coarse_grain_ratio=coarse_grain_ratio)
     case = tmp.point_case(plan["speed_fraction_critical"], plan["filling_fraction"], 0.0)
     case = case.with_numerics(measure_revolutions=measure_revolutions)
     if backing_radius_m is not None:
@@ -479,6 +486,7 @@ def table_from_records(spec: SweepSpec, records: dict, axes: dict | None = None,
             "sweep_file": spec.source_path, "engine_version": _engine_version(),
             "numerics": {k: v for k, v in spec.numerics.items()}, "slice_length_m": spec.slice_length_m,
             "blocks": spec.blocks, "block_revolutions": spec.block_revolutions,
+            "coarse_grain_ratio": spec.coarse_grain_ratio,
             "seed": spec.base_case.numerics.seed if "seed" not in spec.numerics else spec.numerics["seed"],
             "points": len(grid), "point_wall_s_total": float(sum(r.get("wall_s", 0.0) for r in recs)),
             "n_particles": [int(r.get("n_particles", 0)) for r in recs],
