@@ -1,6 +1,7 @@
 """``milltwin`` command line.
 
-    milltwin dem run CASE.toml --out DIR [--vtk] [--snapshots N] [--quiet]
+    milltwin run SCENARIO.toml --out DIR [--set KEY=VALUE ...]
+    milltwin dem run CASE.toml --out DIR [--vtk] [--snapshots N] [--quiet] [--tolerance T]
     milltwin dem wear-campaign CASE.toml --to-fraction F --snapshots N --out DIR
     milltwin surrogate build SWEEP.toml --out TABLE.npz [--workers N | --scheduler ADDRESS]
     milltwin surrogate show|eval TABLE.npz
@@ -28,6 +29,11 @@ def _dem_run(args) -> int:
 
     case = MillCase.from_toml(args.case)
     out = Path(args.out)
+    if args.tolerance is not None:
+        from dem.tolerance import for_tolerance
+
+        case, choice = for_tolerance(case, args.tolerance)
+        print(f"settings for {choice.describe()}")
     if args.snapshots < 1:
         raise InputError("--snapshots", args.snapshots, "must be an integer >= 1")
     import numba
@@ -68,9 +74,59 @@ def _dem_wear_campaign(args) -> int:
     return 0
 
 
+def _parse_set(items):
+    """--set KEY=VALUE pairs; VALUE is read as a TOML value (number, string in quotes, array, bool)."""
+    import tomllib
+
+    from dem import InputError
+
+    out = {}
+    for item in items or []:
+        key, sep, val = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError("--set", item, "must be KEY=VALUE, e.g. horizon.duration_h=0.5")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {val}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = val          # a bare word: a string
+    return out
+
+
+def _run(args) -> int:
+    from twin.runner import run
+    from twin.scenario import Scenario
+
+    sc = Scenario.from_toml(args.scenario, overrides=_parse_set(args.set))
+    res = run(sc, args.out)
+    s = res.summary
+    print(f"{sc.kind} {sc.name}: {s['wall_s']:.2f} s; models built {', '.join(s['models']['built'])}; "
+          f"skipped {', '.join(s['models']['skipped'])}")
+    r = s["results"]
+    if sc.kind == "operator_advisory":
+        print(f"recommended speed {100 * r['recommended_speed_fraction_critical']:.1f} % of critical "
+              f"({r['recommended_speed_rpm']:.3f} rpm): {r['reason']}")
+    elif sc.kind == "maintenance_planning":
+        f = r["first_relining_h"]
+        print("relining: " + ("not within the horizon" if f is None else
+                              f"after {f / 24:.0f} days (95 % band {r['first_relining_band_h'][0] / 24:.0f}-"
+                              + ("beyond the horizon" if r['first_relining_band_h'][1] is None else
+                                 f"{r['first_relining_band_h'][1] / 24:.0f}") + " days)")
+              + f"; wear scale factor {r['wear_scale_factor']:.4g} (1-sigma {100 * r['wear_scale_factor_sigma_rel']:.2g} %)")
+    elif "kpis" in r:
+        print("kpis: " + ", ".join(f"{k} {v:.4g}" for k, v in r["kpis"].items() if isinstance(v, (int, float))))
+    print(f"wrote {Path(args.out) / 'summary.json'}, {Path(args.out) / 'report.html'} and {len(s['files']) - 2} more files")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="milltwin", description="Digital twin and control toolkit for tumbling grinding mills.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    rs = sub.add_parser("run", help="run a scenario (advisory, closed loop, drive transient, maintenance plan)")
+    rs.add_argument("scenario", help="scenario file (TOML), see docs/scenario_format.md")
+    rs.add_argument("--out", required=True, help="output directory (summary.json, report.html, time series)")
+    rs.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="override a scenario value, e.g. --set horizon.duration_h=0.5 (repeatable)")
+    rs.set_defaults(func=_run)
     dem = sub.add_parser("dem", help="the DEM wear engine")
     dsub = dem.add_subparsers(dest="dem_command", required=True, parser_class=_Parser)
     run = dsub.add_parser("run", help="run one DEM case and write DIR/result.json")
@@ -80,6 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--snapshots", type=int, default=10, help="VTK snapshots over the measuring window (default 10)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--threads", type=int, default=1, help="threads for the force kernel (default 1)")
+    run.add_argument("--tolerance", type=float, default=None,
+                     help="relative error allowed in power, wear and charge angles (0.02-0.10): run with the "
+                          "fastest measured settings for it (docs/dem_engine.md, dem.tolerance)")
     run.set_defaults(func=_dem_run)
     wc = dsub.add_parser("wear-campaign", help="evolve the liner from new to worn with the DEM in the loop")
     wc.add_argument("case", help="case file (TOML) with a [wear] table")

@@ -1,0 +1,122 @@
+"""Extended Kalman filter for charge filling and ore hardness from measured power, speed and mill weight.
+
+Discrete EKF (Simon, *Optimal State Estimation*, 2006, sec. 13.2) on ``z = (filling_fraction, hardness)``
+with the plant's sample map (:attr:`MillPlant.f_step`, the measured speed and the applied setpoint as
+inputs) and the measurement ``y = (electrical power [W], mill weight [kg])`` (weight optional) from
+:attr:`MillPlant.f_out`; Jacobians by CasADi's algorithmic differentiation. Hardness is a random walk
+(process noise ``hardness_rate_std``); the filling gets process noise for model error. Power alone
+observes the filling through the power curve and the hardness through the filling's drift against the
+measured feed; the weight observes the ore holdup directly (the liner's mass loss ``w m_wearable`` is
+subtracted with the liner state given).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dem.errors import InputError
+
+
+@dataclass(frozen=True)
+class EKFSettings:
+    """Noise model of :class:`EKF`.
+
+    ========================= ======== ============================================================
+    Parameter                 Unit     Description
+    ========================= ======== ============================================================
+    power_std_W               W        power measurement noise (1 sigma)
+    weight_std_kg             kg       weight measurement noise (1 sigma); None: weight not used
+    filling_rate_std          1/√s     process noise of the filling (model error)
+    hardness_rate_std         1/√s     random-walk intensity of the hardness
+    initial_filling_std       -        prior 1 sigma of the filling
+    initial_hardness_std      -        prior 1 sigma of the hardness
+    hardness_bounds           -        the estimate is kept inside (physical range of the factor)
+    ========================= ======== ============================================================
+    """
+
+    power_std_W: float = 20e3
+    weight_std_kg: float | None = 1000.0
+    filling_rate_std: float = 2e-5
+    hardness_rate_std: float = 2e-4
+    initial_filling_std: float = 0.05
+    initial_hardness_std: float = 0.3
+    hardness_bounds: tuple = (0.3, 3.0)
+
+    def __post_init__(self):
+        for name in ("power_std_W", "filling_rate_std", "hardness_rate_std", "initial_filling_std",
+                     "initial_hardness_std"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(name, v, "must be > 0")
+        if self.weight_std_kg is not None and not self.weight_std_kg > 0:
+            raise InputError("weight_std_kg", self.weight_std_kg, "must be > 0 kg or None")
+
+
+class EKF:
+    """EKF for (filling, hardness).
+
+    Parameters
+    ----------
+    plant : MillPlant  The estimator's model.
+    settings : EKFSettings
+    filling0, hardness0 : float  Prior mean.
+
+    Use: ``update(setpoint_rad_s, measured_speed_rad_s, power_W, weight_kg, liner_state, feed_kg_s, dt_s)``
+    after each sample; ``estimate`` is ``dict(filling_fraction=..., hardness=...)``; ``P`` the covariance.
+    """
+
+    def __init__(self, plant, settings: EKFSettings | None = None, filling0: float = 0.40, hardness0: float = 1.0):
+        import casadi as ca
+
+        self.plant = plant
+        self.settings = settings or EKFSettings()
+        z, sp, u, p, dt = ca.SX.sym("z", 2), ca.SX.sym("speed"), ca.SX.sym("u"), ca.SX.sym("p", 2), ca.SX.sym("dt")
+        x = ca.vertcat(sp, z)
+        xn = plant.f_step(x, u, p, dt)
+        y = plant.f_out(ca.vertcat(u, z), u, p)     # at the end of the sample the speed is the setpoint
+        idx = plant.OUTPUTS
+        h = ca.vertcat(y[idx.index("power_W")], y[idx.index("mill_weight_kg")])
+        self._f = ca.Function("ekf_f", [z, sp, u, p, dt], [xn[1:3], ca.jacobian(xn[1:3], z)])
+        self._h = ca.Function("ekf_h", [z, u, p], [h, ca.jacobian(h, z)])
+        self.reset(filling0, hardness0)
+
+    def reset(self, filling0: float = 0.40, hardness0: float = 1.0):
+        """Back to the prior (mean and covariance); the CasADi functions are kept."""
+        s = self.settings
+        self.z = np.array([filling0, hardness0], float)
+        self.P = np.diag([s.initial_filling_std**2, s.initial_hardness_std**2])
+        self.innovations = []
+
+    @property
+    def estimate(self) -> dict:
+        return {"filling_fraction": float(self.z[0]), "hardness": float(self.z[1])}
+
+    def update(self, setpoint_rad_s, measured_speed_rad_s, power_W, weight_kg, liner_state, feed_kg_s, dt_s):
+        """Predict over one sample with the applied setpoint, then correct with the new measurements."""
+        s = self.settings
+        p = [liner_state, feed_kg_s]
+        zp, A = self._f(self.z, measured_speed_rad_s, setpoint_rad_s, p, dt_s)
+        zp, A = np.asarray(zp).ravel(), np.asarray(A)
+        Q = np.diag([s.filling_rate_std**2, s.hardness_rate_std**2]) * dt_s
+        Pp = A @ self.P @ A.T + Q
+        yh, C = self._h(zp, setpoint_rad_s, p)
+        yh, C = np.asarray(yh).ravel(), np.asarray(C)
+        if s.weight_std_kg is None or weight_kg is None or not math.isfinite(weight_kg):
+            yh, C, y, R = yh[:1], C[:1], np.array([power_W]), np.array([[s.power_std_W**2]])
+        else:
+            y = np.array([power_W, weight_kg])
+            R = np.diag([s.power_std_W**2, s.weight_std_kg**2])
+        S = C @ Pp @ C.T + R
+        K = Pp @ C.T @ np.linalg.inv(S)
+        innov = y - yh
+        z = zp + K @ innov
+        I_KC = np.eye(2) - K @ C
+        self.P = I_KC @ Pp @ I_KC.T + K @ R @ K.T          # Joseph form (stays symmetric positive definite)
+        lo, hi = s.hardness_bounds
+        z[0] = min(max(z[0], 0.0), 0.9)
+        z[1] = min(max(z[1], lo), hi)
+        self.z = z
+        self.innovations.append(innov)
+        return self.estimate

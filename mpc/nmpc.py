@@ -1,0 +1,442 @@
+"""Economic NMPC of mill speed: multiple shooting, IPOPT or SQP (qpOASES / OSQP / QRQP), optional C code
+generation (CasADi JIT through the system gcc), shifted warm start, budgets, fallback, hard-limit filter.
+
+Optimal control problem (stage k = 0..N-1, sample dt; normalised speeds ``s = speed / speed_critical``)::
+
+    min  sum_k [ dt (c_E P_el(U_k, J_k) + c_w Wdot(U_k, J_k) - v G(U_k, J_k, H_k))
+                 + r (100 (U_k - U_{k-1}))^2 + dt (rho_1 100 E_k + rho_2 (100 E_k)^2) ] - v M_ore(J_N)
+    s.t. X_0 = x_hat,  X_{k+1} = step(X_k, U_k; w, F)                     (plant.f_step)
+         s_min <= U_k <= s_max,   |U_k - U_{k-1}| <= ramp dt / speed_c  (U_{-1}: last applied setpoint)
+         T_m(U_k, J) <= T_lim (1 - m),  P_el(U_k, J) <= P_lim (1 - m)   for J = J_k and J_{k+1}
+         J_k - E_k <= J_max,  J_k + E_k >= J_min,  E_k >= 0              (soft filling band)
+
+``T_lim`` is the lower of the torque limit and the torque at which the stator current reaches its limit
+(current rises monotonically with torque); ``m`` is a small back-off (``constraint_margin``) so that a
+solution converged to the solver's tolerance is inside the exact limits the filter checks. Prices
+``c_E, c_w, v`` come from :class:`mpc.plant.EconomicSettings`; ``rho_1 = rho_2`` = its filling penalty
+[currency/h per 0.01]; ``r`` its move penalty [currency per (1 % of critical)^2].
+
+Every setpoint leaves :meth:`NMPC.make_step` through :class:`HardLimitFilter`: inside the speed band, within
+the ramp of the previous setpoint, and with the model's torque, current and power at the present filling
+estimate within their limits (the feasible speed nearest the candidate; if no admissible speed is
+feasible, the one that violates least, flagged). When the solver fails (status, budget), the controller
+applies the next move of the last successful plan (shifted plan), and once that is used up, holds the
+previous setpoint.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from dem.errors import InputError
+
+SOLVERS = ("ipopt", "sqp")
+QP_SOLVERS = ("qpoases", "osqp", "qrqp")
+
+
+@dataclass(frozen=True)
+class NMPCSettings:
+    """Settings of :class:`NMPC`.
+
+    ======================= ====== ===================================================================
+    Parameter               Unit   Description
+    ======================= ====== ===================================================================
+    horizon                 -      prediction steps N
+    sample_time_s           s      sample time dt
+    solver                  -      "ipopt" (interior point) or "sqp" (CasADi sqpmethod + a QP solver)
+    qp_solver               -      "qpoases", "osqp" or "qrqp" (for solver="sqp")
+    codegen                 -      compile the NLP's functions to C with gcc (CasADi JIT)
+    max_iter                -      iteration budget per step
+    max_time_s              s      time budget per step (IPOPT max_cpu_time; for SQP checked afterwards:
+                                   a solve over budget counts as failed and the fallback is used)
+    tol                     -      optimality tolerance
+    warm_start              -      start from the shifted previous solution (primal and dual)
+    constraint_margin       -      back-off of torque, current and power limits inside the NLP
+    filter_grid             -      candidate speeds the hard-limit filter tries across its window
+    rescue_with_ipopt       -      solver="sqp": when SQP fails, solve the same step once more with IPOPT
+                                   from a cold start before falling back (and rebuild the SQP solver,
+                                   whose QP solver may keep a broken active set)
+    ======================= ====== ===================================================================
+    """
+
+    horizon: int = 20
+    sample_time_s: float = 30.0
+    solver: str = "ipopt"
+    qp_solver: str = "qpoases"
+    codegen: bool = False
+    max_iter: int = 100
+    max_time_s: float = 1.0
+    tol: float = 1e-6
+    warm_start: bool = True
+    constraint_margin: float = 0.002
+    filter_grid: int = 201
+    rescue_with_ipopt: bool = True
+
+    def __post_init__(self):
+        if not (isinstance(self.horizon, (int, np.integer)) and 1 <= self.horizon <= 500):
+            raise InputError("horizon", self.horizon, "must be an integer in [1, 500]")
+        if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0):
+            raise InputError("sample_time_s", self.sample_time_s, "must be > 0 s")
+        if self.solver not in SOLVERS:
+            raise InputError("solver", self.solver, f"must be one of {SOLVERS}")
+        if self.qp_solver not in QP_SOLVERS:
+            raise InputError("qp_solver", self.qp_solver, f"must be one of {QP_SOLVERS}")
+        if not (isinstance(self.max_iter, (int, np.integer)) and self.max_iter >= 1):
+            raise InputError("max_iter", self.max_iter, "must be an integer >= 1")
+        if not self.max_time_s > 0:
+            raise InputError("max_time_s", self.max_time_s, "must be > 0 s")
+        if not 0 < self.tol < 1:
+            raise InputError("tol", self.tol, "must be in (0, 1)")
+        if not 0 <= self.constraint_margin < 0.2:
+            raise InputError("constraint_margin", self.constraint_margin, "must be in [0, 0.2)")
+        if self.filter_grid < 3:
+            raise InputError("filter_grid", self.filter_grid, "must be >= 3")
+
+
+@dataclass
+class SolveStats:
+    """What the last :meth:`NMPC.make_step` did."""
+
+    iterations: int = 0
+    time_s: float = 0.0
+    status: str = ""
+    success: bool = False
+    fallback: str = ""           # "", "shifted_plan" or "hold"
+    primary_failed: bool = False  # the configured solver failed (then rescued, or the fallback was used)
+    rescued: bool = False         # solved by the IPOPT rescue
+    warm: bool = False
+    filter_moved: bool = False   # the hard-limit filter changed the candidate
+    limits_infeasible: bool = False
+
+
+def _state_of(x, defaults) -> dict:
+    if isinstance(x, Mapping):
+        d = dict(defaults)
+        d.update({k: float(v) for k, v in x.items() if k in ("speed_rad_s", "filling_fraction", "hardness",
+                                                            "liner_state", "feed_kg_s", "power_W")})
+        return d
+    a = np.asarray(x, dtype=float).ravel()
+    if a.size != 3:
+        raise InputError("x", a.tolist(), "must be a mapping or (speed_rad_s, filling_fraction, hardness)")
+    d = dict(defaults)
+    d.update(speed_rad_s=a[0], filling_fraction=a[1], hardness=a[2])
+    return d
+
+
+class HardLimitFilter:
+    """Projects a speed setpoint onto the hard limits (speed band, ramp, torque, current, power).
+
+    Parameters
+    ----------
+    plant : MillPlant
+    sample_time_s : float  The controller's sample time (ramp per step = ramp rate x dt).
+    n_grid : int  Speeds tried across the admissible window when the candidate is infeasible.
+    """
+
+    def __init__(self, plant, sample_time_s: float, n_grid: int = 201):
+        import casadi as ca
+
+        self.plant = plant
+        self.dt = float(sample_time_s)
+        lim = plant.limits
+        self.lo, self.hi = plant.speed_bounds_rad_s()
+        self.max_step = lim.ramp_rate_rad_s2 * self.dt
+        self.n_grid = int(n_grid)
+        x, u, p = ca.SX.sym("x", 3), ca.SX.sym("u"), ca.SX.sym("p", 2)
+        y = plant.f_out_at_u(x, u, p)
+        idx = plant.OUTPUTS
+        ratios = ca.vertcat(y[idx.index("motor_torque_N_m")] / lim.max_motor_torque_N_m,
+                            y[idx.index("stator_current_A")] / lim.max_stator_current_A,
+                            y[idx.index("power_W")] / lim.max_electrical_power_W)
+        f = ca.Function("limit_ratios", [x, u, p], [ratios])
+        self._ratio = f
+        self._ratio_map = f.map(self.n_grid)
+
+    def window(self, u_prev: float) -> tuple[float, float]:
+        """Admissible setpoints this step: the speed band intersected with the ramp around ``u_prev``."""
+        return max(self.lo, u_prev - self.max_step), min(self.hi, u_prev + self.max_step)
+
+    def ratios(self, u, J, H, w, F=0.0) -> np.ndarray:
+        """(torque, current, power) / limit at setpoint u [rad/s] and filling J (model, steady speed)."""
+        return np.asarray(self._ratio([0.0, J, H], u, [w, F])).ravel()
+
+    def ok(self, u, u_prev, J, H, w, tol=1e-9) -> bool:
+        a, b = self.window(u_prev)
+        return a - tol <= u <= b + tol and bool(np.all(self.ratios(u, J, H, w) <= 1.0 + tol))
+
+    def project(self, u, u_prev, J, H, w) -> tuple[float, bool, bool]:
+        """(setpoint, moved, infeasible): the feasible setpoint nearest ``u``."""
+        a, b = self.window(u_prev)
+        u_c = float(min(max(u, a), b)) if math.isfinite(u) else float(min(max(u_prev, a), b))
+        moved = u_c != u
+        if np.all(self.ratios(u_c, J, H, w) <= 1.0):
+            return u_c, moved, False
+        grid = np.linspace(a, b, self.n_grid)
+        X = np.tile(np.array([[0.0], [J], [H]]), (1, self.n_grid))
+        P = np.tile(np.array([[w], [0.0]]), (1, self.n_grid))
+        R = np.asarray(self._ratio_map(X, grid[None, :], P))
+        worst = R.max(axis=0)
+        feas = np.flatnonzero(worst <= 1.0)
+        if feas.size:
+            k = feas[np.argmin(np.abs(grid[feas] - u_c))]
+            return float(grid[k]), True, False
+        return float(grid[int(np.argmin(worst))]), True, True
+
+
+class NMPC:
+    """Economic NMPC of mill speed.
+
+    Parameters
+    ----------
+    plant : MillPlant  The controller's model.
+    settings : NMPCSettings
+    failure_injector : callable or None  ``f(step_index) -> bool``; True makes that step's solve count as
+        failed (tests of the fallback).
+
+    ``make_step(x) -> u``: ``x`` a mapping with ``speed_rad_s``, ``filling_fraction``, ``hardness``,
+    ``liner_state`` and ``feed_kg_s`` (the estimate; missing keys keep their last values), or an array
+    ``(speed, filling, hardness)``; returns the speed setpoint [rad/s]. ``last_solve`` holds a
+    :class:`SolveStats`; ``plan_rad_s`` the last successful plan.
+    """
+
+    def __init__(self, plant, settings: NMPCSettings | None = None, failure_injector: Callable | None = None):
+        self.plant = plant
+        self.settings = settings or NMPCSettings()
+        self.failure_injector = failure_injector
+        self.filter = HardLimitFilter(plant, self.settings.sample_time_s, self.settings.filter_grid)
+        self._defaults = {"speed_rad_s": float("nan"), "filling_fraction": 0.4, "hardness": 1.0, "liner_state": 0.0,
+                          "feed_kg_s": plant.ore.nominal_feed_t_h / 3.6}
+        self._build()
+        self.reset()
+
+    # ------------------------------------------------------------------ problem
+    def _build(self):
+        import casadi as ca
+
+        S, pl = self.settings, self.plant
+        N, dt = S.horizon, S.sample_time_s
+        lim = pl.limits
+        wc = pl.critical_speed_rad_s
+        self.wc = wc
+        X = ca.SX.sym("X", 3, N + 1)     # (s, J, H)
+        U = ca.SX.sym("U", N)            # s setpoints
+        E = ca.SX.sym("E", N)            # filling slack, stages 1..N
+        P = ca.SX.sym("P", 6)            # s0, J0, H0, w, F, u_prev (s)
+        w, F, u_prev = P[3], P[4], P[5]
+        c_E, c_w, v = pl.cost_rates()
+        econ = pl.economics
+        T_I = lim.rated_torque_N_m * math.sqrt((lim.max_stator_current_A**2 - lim.no_load_current_A**2)
+                                               / (lim.rated_current_A**2 - lim.no_load_current_A**2))
+        T_lim = min(lim.max_motor_torque_N_m, T_I) * (1.0 - S.constraint_margin)
+        P_lim = lim.max_electrical_power_W * (1.0 - S.constraint_margin)
+        scale = 1.0 / (c_E * lim.max_electrical_power_W * dt + 1e-30) if c_E > 0 else 1.0 / (1e-3 * dt)
+        self._cost_scale = scale
+        idx = pl.OUTPUTS
+        iP, iT, iG, iW = idx.index("power_W"), idx.index("motor_torque_N_m"), idx.index("throughput_kg_s"), \
+            idx.index("wear_volume_rate_m3_s")
+        p_phys = ca.vertcat(w, F)
+        ctx = pl.context(w)
+        g_init = X[:, 0] - P[0:3]
+        g_dyn, g_ramp, g_out, g_soft = [], [], [], []
+        J_obj = 0
+        rho = econ.filling_penalty_per_h / 3600.0 * dt
+        r = econ.move_penalty_per_pct2
+        for k in range(N):
+            xk = ca.vertcat(X[0, k] * wc, X[1, k], X[2, k])
+            uk = U[k] * wc
+            xn = pl._step_expr(xk, uk, p_phys, dt, ctx)
+            g_dyn.append(ca.vertcat(X[0, k + 1] - xn[0] / wc, X[1, k + 1] - xn[1], X[2, k + 1] - xn[2]))
+            prev = u_prev if k == 0 else U[k - 1]
+            g_ramp.append(U[k] - prev)
+            y0 = pl._outputs_expr(X[1, k], X[2, k], uk, p_phys, ctx)
+            P1, T1 = pl._outputs_expr(X[1, k + 1], X[2, k + 1], uk, p_phys, ctx, only_power=True)
+            g_out.append(ca.vertcat(y0[iT] / T_lim, y0[iP] / P_lim, T1 / T_lim, P1 / P_lim))
+            g_soft.append(ca.vertcat(X[1, k + 1] - E[k], X[1, k + 1] + E[k]))
+            stage = dt * (c_E * y0[iP] + c_w * y0[iW] - v * y0[iG])
+            move = r * (100.0 * (U[k] - prev)) ** 2
+            soft = rho * (100.0 * E[k] + (100.0 * E[k]) ** 2)
+            J_obj = J_obj + stage + move + soft
+        J_obj = J_obj - v * pl.ore_mass_kg(X[1, N])      # ore still in the mill keeps its value
+        g = ca.vertcat(g_init, *g_dyn, *g_ramp, *g_out, *g_soft)
+        z = ca.vertcat(ca.vec(X), U, E)
+        nlp = {"x": z, "p": P, "f": J_obj * scale, "g": g}
+        self._blocks = {"X": (0, 3 * (N + 1), 3), "U": (3 * (N + 1), N, 1), "E": (3 * (N + 1) + N, N, 1)}
+        ng_init, ng_dyn, ng_ramp, ng_out, ng_soft = 3, 3 * N, N, 4 * N, 2 * N
+        self._gblocks = [(3, 0), (ng_dyn, 3), (ng_ramp, 1), (ng_out, 4), (ng_soft, 2)]
+        inf = np.inf
+        ramp = lim.ramp_rate_rad_s2 * dt / wc
+        self.lbg = np.concatenate([np.zeros(ng_init + ng_dyn), -ramp * np.ones(ng_ramp), -inf * np.ones(ng_out),
+                                   np.tile([-inf, econ.filling_min], N)])
+        self.ubg = np.concatenate([np.zeros(ng_init + ng_dyn), ramp * np.ones(ng_ramp), np.ones(ng_out),
+                                   np.tile([econ.filling_max, inf], N)])
+        s_lo, s_hi = lim.speed_min_fraction_critical, lim.speed_max_fraction_critical
+        Xlb = np.tile([0.0, 0.0, 0.05], N + 1)
+        Xub = np.tile([1.5, 0.9, 20.0], N + 1)
+        self.lbx = np.concatenate([Xlb, s_lo * np.ones(N), np.zeros(N)])
+        self.ubx = np.concatenate([Xub, s_hi * np.ones(N), inf * np.ones(N)])
+        self.nz = z.shape[0]
+        self.ng = g.shape[0]
+        opts: dict = {}
+        if S.codegen:
+            opts.update({"jit": True, "compiler": "shell",
+                         "jit_options": {"compiler": "gcc", "flags": ["-O1"], "verbose": False}})
+        if S.solver == "ipopt":
+            base = dict(opts, print_time=False, error_on_fail=False)
+            ip = {"print_level": 0, "max_iter": int(S.max_iter), "max_cpu_time": float(S.max_time_s), "tol": S.tol,
+                  "acceptable_tol": max(10 * S.tol, 1e-5), "acceptable_iter": 5, "sb": "yes",
+                  "constr_viol_tol": 1e-8, "mu_strategy": "adaptive"}
+            self._solver_cold = ca.nlpsol("nmpc_cold", "ipopt", nlp, dict(base, ipopt=ip))
+            warm = dict(ip, warm_start_init_point="yes", warm_start_bound_push=1e-6, warm_start_mult_bound_push=1e-6,
+                        warm_start_slack_bound_push=1e-6, mu_init=1e-4)
+            self._solver_warm = ca.nlpsol("nmpc_warm", "ipopt", nlp, dict(base, ipopt=warm))
+        else:
+            qp_opts = {"qpoases": {"printLevel": "none", "error_on_fail": False, "sparse": False},
+                       "osqp": {"error_on_fail": False, "warm_start_primal": True,
+                                "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 4000}},
+                       "qrqp": {"print_iter": False, "print_header": False, "error_on_fail": False}}[S.qp_solver]
+            sq = dict(opts, qpsol=S.qp_solver, qpsol_options=qp_opts, max_iter=int(S.max_iter), tol_pr=S.tol,
+                      tol_du=S.tol, print_header=False, print_iteration=False, print_time=False, print_status=False,
+                      error_on_fail=False, hessian_approximation="exact", min_step_size=1e-12)
+            self._sqp_args = ("nmpc_sqp", "sqpmethod", nlp, sq)
+            self._solver_cold = ca.nlpsol(*self._sqp_args)
+            self._solver_warm = self._solver_cold
+            if S.rescue_with_ipopt:
+                ip = {"print_level": 0, "max_iter": max(int(S.max_iter), 50), "max_cpu_time": float(S.max_time_s),
+                      "tol": S.tol, "acceptable_tol": max(10 * S.tol, 1e-5), "sb": "yes", "constr_viol_tol": 1e-8,
+                      "mu_strategy": "adaptive"}
+                self._rescue = ca.nlpsol("nmpc_rescue", "ipopt", nlp, dict(print_time=False, error_on_fail=False,
+                                                                            ipopt=ip))
+
+    # ------------------------------------------------------------------ state
+    def reset(self):
+        """Forget the warm start, the plan and the previous setpoint."""
+        self._z = None
+        self._lam_x = None
+        self._lam_g = None
+        self.plan_rad_s = None
+        self._plan_index = 0
+        self.u_prev = None
+        self.step_index = 0
+        self.last_solve = SolveStats()
+        self._state = dict(self._defaults)
+
+    def set_parameters(self, **kw):
+        """Set defaults for ``liner_state``, ``feed_kg_s``, ... used when make_step's ``x`` lacks them."""
+        for k, v in kw.items():
+            if k not in self._defaults:
+                raise InputError(k, v, f"must be one of {sorted(self._defaults)}")
+            self._defaults[k] = float(v)
+
+    def _shift(self, vec, blocks):
+        out = []
+        for n, width in blocks:
+            b = vec[:n]
+            vec = vec[n:]
+            if width and n >= 2 * width:
+                b = np.concatenate([b[width:], b[-width:]])
+            out.append(b)
+        return np.concatenate(out)
+
+    def _initial_guess(self, s0, J0, H0, u_prev_s, warm):
+        N = self.settings.horizon
+        if warm and self._z is not None:
+            X, nU = self._blocks["X"], self._blocks["U"]
+            z = self._z
+            Xs = z[X[0]:X[0] + X[1]].reshape(N + 1, 3)
+            Us = z[nU[0]:nU[0] + nU[1]]
+            Es = z[self._blocks["E"][0]:]
+            Xs = np.vstack([Xs[1:], Xs[-1:]])
+            Xs[0] = [s0, J0, H0]
+            Us = np.concatenate([Us[1:], Us[-1:]])
+            Es = np.concatenate([Es[1:], Es[-1:]])
+            z0 = np.concatenate([Xs.ravel(), Us, Es])
+            lam_x = self._shift(self._lam_x, [(3 * (N + 1), 3), (N, 1), (N, 1)])
+            lam_g = self._shift(self._lam_g, self._gblocks)
+            return z0, lam_x, lam_g
+        z0 = np.concatenate([np.tile([u_prev_s, J0, H0], N + 1), u_prev_s * np.ones(N), np.zeros(N)])
+        z0[0] = s0
+        return z0, np.zeros(self.nz), np.zeros(self.ng)
+
+    # ------------------------------------------------------------------ step
+    def make_step(self, x) -> float:
+        S = self.settings
+        st = _state_of(x, self._state)
+        self._state = st
+        speed, J, H, w, F = (st["speed_rad_s"], st["filling_fraction"], st["hardness"], st["liner_state"],
+                             st["feed_kg_s"])
+        for name, val in (("speed_rad_s", speed), ("filling_fraction", J), ("hardness", H)):
+            if not math.isfinite(val):
+                raise InputError(f"x.{name}", val, "must be finite")
+        lo, hi = self.filter.lo, self.filter.hi
+        if self.u_prev is None:
+            self.u_prev = min(max(speed, lo), hi)
+        wc = self.wc
+        stats = SolveStats()
+        warm = S.warm_start and self._z is not None
+        z0, lx0, lg0 = self._initial_guess(speed / wc, J, H, self.u_prev / wc, warm)
+        z0 = np.clip(z0, self.lbx, self.ubx)
+        p = np.array([speed / wc, J, H, w, F, self.u_prev / wc])
+        solver = self._solver_warm if warm else self._solver_cold
+        t0 = time.perf_counter()
+        sol = solver(x0=z0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg, lam_x0=lx0, lam_g0=lg0)
+        stats.time_s = time.perf_counter() - t0
+        st_s = solver.stats()
+        stats.iterations = int(st_s.get("iter_count", 0))
+        stats.status = str(st_s.get("return_status", ""))
+        stats.primary_failed = False
+        stats.warm = warm
+        z = np.asarray(sol["x"]).ravel()
+        ok = bool(st_s.get("success", False)) or stats.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        ok = ok and np.all(np.isfinite(z))
+        if ok and S.solver == "sqp" and stats.time_s > S.max_time_s:
+            ok, stats.status = False, f"over time budget ({stats.time_s:.3g} s)"
+        injected = self.failure_injector is not None and self.failure_injector(self.step_index)
+        if not ok and not injected and S.solver == "sqp" and S.rescue_with_ipopt:
+            import casadi as ca
+
+            stats.primary_failed = True
+            if S.qp_solver == "qpoases":        # fresh QP solver state (qpOASES can keep a broken one)
+                self._solver_cold = self._solver_warm = ca.nlpsol(*self._sqp_args)
+            z0c, lx0c, lg0c = self._initial_guess(speed / wc, J, H, self.u_prev / wc, False)
+            t1 = time.perf_counter()
+            sol = self._rescue(x0=np.clip(z0c, self.lbx, self.ubx), p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
+                               ubg=self.ubg)
+            stats.time_s += time.perf_counter() - t1
+            rs = self._rescue.stats()
+            stats.iterations += int(rs.get("iter_count", 0))
+            stats.status = f"sqp: {stats.status}; ipopt: {rs.get('return_status', '')}"
+            z = np.asarray(sol["x"]).ravel()
+            ok = bool(rs.get("success", False)) and bool(np.all(np.isfinite(z)))
+            stats.rescued = ok
+        if injected:
+            ok, stats.status, stats.primary_failed = False, "injected failure", True
+        stats.success = ok
+        Ub = self._blocks["U"]
+        if ok:
+            self._z = z
+            self._lam_x = np.asarray(sol["lam_x"]).ravel()
+            self._lam_g = np.asarray(sol["lam_g"]).ravel()
+            self.plan_rad_s = z[Ub[0]:Ub[0] + Ub[1]] * wc
+            self._plan_index = 0
+            u = float(self.plan_rad_s[0])
+        else:
+            if self.plan_rad_s is not None and self._plan_index + 1 < len(self.plan_rad_s):
+                self._plan_index += 1
+                u = float(self.plan_rad_s[self._plan_index])
+                stats.fallback = "shifted_plan"
+            else:
+                u = self.u_prev
+                stats.fallback = "hold"
+            # keep the shifted plan as the next warm start when one exists
+            if self._z is not None and not ok:
+                self._z = None
+        u, moved, infeasible = self.filter.project(u, self.u_prev, J, H, w)
+        stats.filter_moved, stats.limits_infeasible = moved, infeasible
+        self.u_prev = u
+        self.step_index += 1
+        self.last_solve = stats
+        return u

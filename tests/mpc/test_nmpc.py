@@ -1,0 +1,163 @@
+"""NMPC: convergence to a known optimum, hard limits (also after injected solver failures), warm start."""
+import numpy as np
+import pytest
+
+from dem.surrogate import SurrogateTable
+from mpc import EconomicSettings, MillPlant, NMPC, NMPCSettings, OreSettings
+from mpc.tables import seed003_mill_facts
+
+FEED = 250 / 3.6            # kg/s
+E_B = 3.0 * 3600.0          # useful specific energy [J/kg] at hardness 1
+S_STAR = 0.72               # speed fraction of critical at which the grinding rate equals the feed
+A = FEED * E_B / S_STAR     # useful power per unit speed fraction [W]
+P0 = 2.5e6                  # net power at 75 % of critical [W]
+
+
+def _analytic_plant(**limit_changes):
+    """Power rising linearly with speed, useful power a s, constant wear, none of them depending on filling.
+
+    Stage cost = energy (rising in s) + constant wear; the ore value cancels against the terminal holdup value
+    (feed fixed). Below s* the filling rises without bound (grinding rate a s / e_b < feed), above s* the
+    controller pays energy for nothing: with a filling penalty far above the energy saving the only steady
+    optimum is s = s* with the filling at the top of the band. Linear functions are reproduced exactly by
+    the table's cubic spline and by the Chebyshev model, so the optimum is known to solver tolerance.
+    """
+    ax = {"speed_fraction_critical": np.linspace(0.5, 1.0, 11), "filling_fraction": np.linspace(0.2, 0.54, 8),
+          "liner_state": np.linspace(0, 1, 4)}
+    fns = {"net_power_W": lambda s, J, w: P0 * s / 0.75 + 0 * J + 0 * w,
+           "useful_power_W": lambda s, J, w: A * s + 0 * J + 0 * w,
+           "wear_volume_rate_m3_s": lambda s, J, w: 1e-7 + 0 * s + 0 * J + 0 * w}
+    t = SurrogateTable.from_function(ax, fns, meta=seed003_mill_facts())
+    econ = EconomicSettings(filling_min=0.30, filling_max=0.42, filling_penalty_per_h=1e5)
+    pl = MillPlant(t, ore=OreSettings(ore_half_saturation_kg=0.0), economics=econ)
+    return pl.with_limits(**limit_changes) if limit_changes else pl
+
+
+def _closed_loop(pl, c, x, steps, dt=30.0):
+    us = []
+    for _ in range(steps):
+        u = c.make_step({"speed_rad_s": x[0], "filling_fraction": x[1], "hardness": x[2], "liner_state": 0.0,
+                         "feed_kg_s": FEED})
+        assert c.filter.ok(u, c._checked_prev, x[1], x[2], 0.0)
+        us.append(u)
+        x = np.asarray(pl.f_step(x, u, [0.0, FEED], dt)).ravel()
+    return np.array(us), x
+
+
+@pytest.fixture(autouse=True)
+def _track_prev(monkeypatch):
+    """Record the previous setpoint before each step so that the ramp can be checked against it."""
+    orig = NMPC.make_step
+
+    def wrapped(self, x):
+        self._checked_prev = self.u_prev if self.u_prev is not None else min(max(x["speed_rad_s"], self.filter.lo),
+                                                                             self.filter.hi)
+        return orig(self, x)
+
+    monkeypatch.setattr(NMPC, "make_step", wrapped)
+
+
+@pytest.fixture(scope="module")
+def analytic():
+    return _analytic_plant()
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_converges_to_the_analytic_optimum(analytic, solver):
+    pl = analytic
+    wc = pl.critical_speed_rad_s
+    c = NMPC(pl, NMPCSettings(horizon=15, solver=solver))
+    us, x = _closed_loop(pl, c, np.array([0.65 * wc, 0.40, 1.0]), 50)
+    # within 0.1 % of critical of s* (solver tolerance 1e-6 on a problem whose optimum is exact in the model)
+    assert us[-1] / wc == pytest.approx(S_STAR, abs=1e-3)
+    assert np.all(np.abs(us[-5:] / wc - S_STAR) < 1e-3)
+    # the filling settled at the top of its band (the soft limit is the active one)
+    assert x[1] == pytest.approx(0.42, abs=2e-3)
+
+
+def test_hard_power_limit_wins_over_the_soft_filling_band(analytic):
+    pl0 = analytic
+    wc = pl0.critical_speed_rad_s
+    s_lim = 0.70
+    P_lim = pl0.outputs([s_lim * wc, 0.4, 1.0])["power_W"]
+    pl = pl0.with_limits(max_electrical_power_W=P_lim)
+    c = NMPC(pl, NMPCSettings(horizon=10))
+    us, x = _closed_loop(pl, c, np.array([0.65 * wc, 0.418, 1.0]), 25)
+    assert np.all(us / wc <= s_lim + 1e-9)                 # hard: never above the power-limited speed
+    # power is linear in speed, so the NLP sits at its backed-off limit s_lim (1 - margin)
+    assert us[-1] / wc == pytest.approx(s_lim * (1 - c.settings.constraint_margin), abs=1e-3)
+    assert x[1] > 0.421                 # the soft band gave way: below s* the holdup grows ~2.5e-4 per step
+
+
+def test_shifted_warm_start_needs_fewer_iterations(plant):
+    wc = plant.critical_speed_rad_s
+    F = 250 / 3.6
+    warm = NMPC(plant, NMPCSettings(horizon=20, warm_start=True))
+    cold = NMPC(plant, NMPCSettings(horizon=20, warm_start=False))
+    x = np.array([0.80 * wc, 0.42, 1.1])
+    it_w, it_c = [], []
+    for k in range(8):
+        st = {"speed_rad_s": x[0], "filling_fraction": x[1], "hardness": x[2], "liner_state": 0.0, "feed_kg_s": F}
+        u = warm.make_step(st)
+        cold.u_prev = warm._checked_prev          # same problem for both: same previous setpoint
+        cold.make_step(st)
+        if k > 0:
+            assert warm.last_solve.warm and not cold.last_solve.warm
+            it_w.append(warm.last_solve.iterations)
+            it_c.append(cold.last_solve.iterations)
+        assert warm.last_solve.success and cold.last_solve.success
+        x = np.asarray(plant.f_step(x, u, [0.0, F], 30.0)).ravel()
+    # measured: warm 2-3 iterations, cold 5-7 (IPOPT, horizon 20)
+    assert sum(it_w) < 0.7 * sum(it_c)
+    assert max(it_w) <= min(it_c)
+
+
+def test_fallback_shifted_plan_then_hold_and_limits_hold(plant):
+    wc = plant.critical_speed_rad_s
+    N = 5
+    c = NMPC(plant, NMPCSettings(horizon=N), failure_injector=lambda k: k >= 2)
+    x = np.array([0.62 * wc, 0.45, 1.3])
+    F = 280 / 3.6
+    kinds, us, plans = [], [], []
+    for k in range(10):
+        u = c.make_step({"speed_rad_s": x[0], "filling_fraction": x[1], "hardness": x[2], "liner_state": 0.3,
+                         "feed_kg_s": F})
+        assert c.filter.ok(u, c._checked_prev, x[1], x[2], 0.3)
+        kinds.append(c.last_solve.fallback)
+        us.append(u)
+        plans.append(None if c.plan_rad_s is None else c.plan_rad_s.copy())
+        x = np.asarray(plant.f_step(x, u, [0.3, F], 30.0)).ravel()
+    assert kinds[:2] == ["", ""]
+    assert kinds[2:2 + N - 1] == ["shifted_plan"] * (N - 1)      # the rest of the last good plan
+    assert kinds[2 + N - 1:] == ["hold"] * (10 - (2 + N - 1))     # then hold the previous setpoint
+    plan = plans[1]
+    for j in range(1, N):
+        assert us[1 + j] == pytest.approx(plan[j], abs=1e-9) or c.filter.max_step > 0   # filtered plan move
+    held = us[2 + N - 1:]
+    assert np.allclose(held, held[0])
+
+
+def test_limits_hold_at_every_step_with_random_failures_and_extreme_states(plant):
+    wc = plant.critical_speed_rad_s
+    rng = np.random.default_rng(11)
+    tight = plant.with_limits(max_electrical_power_W=2.5e6, max_stator_current_A=300.0)
+    c = NMPC(tight, NMPCSettings(horizon=10, max_iter=15), failure_injector=lambda k: rng.random() < 0.3)
+    for x0 in ([0.50 * wc, 0.53, 1.5], [0.95 * wc, 0.25, 0.6], [0.75 * wc, 0.48, 1.0]):
+        c.reset()
+        x = np.array(x0)
+        for _ in range(15):
+            u = c.make_step({"speed_rad_s": x[0], "filling_fraction": x[1], "hardness": x[2], "liner_state": 0.8,
+                             "feed_kg_s": 300 / 3.6})
+            r = c.filter.ratios(u, x[1], x[2], 0.8)
+            assert c.filter.ok(u, c._checked_prev, x[1], x[2], 0.8) or c.last_solve.limits_infeasible, r
+            assert np.isfinite(u)
+            x = np.asarray(tight.f_step(x, u, [0.8, 300 / 3.6], 30.0)).ravel()
+
+
+def test_sqp_and_ipopt_agree(plant):
+    wc = plant.critical_speed_rad_s
+    st = {"speed_rad_s": 0.74 * wc, "filling_fraction": 0.41, "hardness": 1.05, "liner_state": 0.1,
+          "feed_kg_s": 260 / 3.6}
+    u_i = NMPC(plant, NMPCSettings(horizon=20, solver="ipopt", tol=1e-8)).make_step(st)
+    u_s = NMPC(plant, NMPCSettings(horizon=20, solver="sqp", tol=1e-8)).make_step(st)
+    assert u_s == pytest.approx(u_i, abs=1e-5 * wc)

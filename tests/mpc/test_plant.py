@@ -1,0 +1,80 @@
+"""The controller's plant: its surrogate evaluations, mass balance, speed lag, weight, and input checks."""
+import math
+
+import numpy as np
+import pytest
+
+from dem.errors import InputError
+from mpc import DriveLimits, MillPlant, NMPCSettings, OreSettings
+from mpc.plant import sx_interpolant
+
+
+def test_sx_interpolant_is_the_tables_spline(table):
+    # CasADi's bspline interpolant and the table's not-a-knot cubic are the same spline through the same
+    # nodes: agreement to rounding (1e-9 relative) at random off-node points, not only at the nodes
+    rng = np.random.default_rng(3)
+    s, J, w = rng.uniform(0.5, 1.0, 300), rng.uniform(0.2, 0.54, 300), rng.uniform(0, 1, 300)
+    for name in ("net_power_W", "useful_power_W", "wear_volume_rate_m3_s"):
+        f = sx_interpolant(table, name)
+        a = table.evaluate(name, s, J, w)
+        b = np.asarray(f.map(300)(s, J, w)).ravel()
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a)), name
+
+
+def test_polynomial_model_fit_errors(plant):
+    # the NLP's Chebyshev model: the analytic table is smooth, so the (8, 6, 3) fit is within 0.5 % of the
+    # largest value everywhere in the fit box and 0.05 % rms (measured 0.19-0.45 % / 0.007-0.017 %)
+    for name, e in plant.fit_errors.items():
+        assert e["max_rel"] < 5e-3, name
+        assert e["rms_rel"] < 5e-4, name
+
+
+def test_speed_lag_is_exact_and_mass_balance_holds(plant):
+    wc = plant.critical_speed_rad_s
+    x0 = np.array([0.70 * wc, 0.40, 1.1])
+    u, F, dt = 0.78 * wc, 70.0, 30.0
+    x1 = np.asarray(plant.f_step(x0, u, [0.2, F], dt)).ravel()
+    tau = plant.limits.drive_time_constant_s
+    # first-order lag with u held: speed(dt) = u + (speed0 - u) exp(-dt / tau), exactly
+    assert x1[0] == pytest.approx(u + (x0[0] - u) * math.exp(-dt / tau), rel=1e-12)
+    assert x1[2] == x0[2]          # hardness: random walk, no drift in the model
+    # ore mass balance: dM = (F - G) dt over a 1 s step; F - G is a small difference of large flows and G
+    # itself drifts by ~3e-5 per second as the holdup changes, so the bound is 1e-4 of the flow G dt
+    h = 1.0
+    x = np.array([u, 0.40, 1.1])
+    xn = np.asarray(plant.f_step(x, u, [0.2, F], h)).ravel()
+    G = plant.outputs(x, None, [0.2, F])["throughput_kg_s"]
+    dM = float(plant.ore_mass_kg(xn[1]) - plant.ore_mass_kg(x[1]))
+    F_eff = float(plant.effective_feed_kg_s(F, 0.40))
+    assert abs(dM - (F_eff - G) * h) < 1e-4 * G * h
+
+
+def test_weight_includes_liner_mass_that_falls_with_wear(plant, table):
+    x = [1.4, 0.40, 1.0]
+    w0 = plant.outputs(x, None, [0.0, 0.0])["mill_weight_kg"]
+    w1 = plant.outputs(x, None, [1.0, 0.0])["mill_weight_kg"]
+    # weight = empty + liner_mass_new - w liner_wearable + balls + ore: exactly the wearable mass apart
+    assert w0 - w1 == pytest.approx(table.meta["liner_wearable_mass_kg"], rel=1e-12)
+    assert w0 > table.meta["liner_mass_new_kg"] + plant.ball_mass_kg
+
+
+def test_steady_filling_balances_feed(plant):
+    wc = plant.critical_speed_rad_s
+    F = 250 / 3.6
+    J = plant.steady_filling(0.75 * wc, 1.0, 0.0, F)
+    assert 0.3 < J < 0.5
+    dJ = float(plant.f_ode([0.75 * wc, J, 1.0], 0.75 * wc, [0.0, F])[1])
+    assert abs(dJ) < 1e-9
+
+
+def test_bad_settings_raise_input_error(table):
+    with pytest.raises(InputError):
+        DriveLimits(speed_min_fraction_critical=0.9, speed_max_fraction_critical=0.6)
+    with pytest.raises(InputError):
+        OreSettings(specific_energy_kWh_t=-1)
+    with pytest.raises(InputError):
+        NMPCSettings(horizon=0)
+    with pytest.raises(InputError):
+        NMPCSettings(solver="snopt")
+    with pytest.raises(InputError):
+        MillPlant(table, DriveLimits(speed_min_fraction_critical=0.4))   # outside the table's speed axis

@@ -1,0 +1,151 @@
+"""Fixtures of the twin's tests: analytic surrogate tables of a case's own mill (not DEM results).
+
+``analytic_table(case)`` builds a :class:`dem.surrogate.SurrogateTable` with ``from_function`` whose mill
+facts come from the case (inside diameter, full length, liner masses from the profile's wearable area
+against the backing radius of :func:`dem.campaign.default_backing_radius_m`) and whose outputs are
+physically shaped: Morrell's (1996) net power at the case's charge density times (1 - 0.15 w) (power falls
+as the liner wears, seed 001), a Gaussian share of it above breakage energy (useful power), and a whole-liner
+wear rate proportional to net power x (s / 0.75)^2 x (1 + 0.3 w), scaled so that a new liner lasts
+``liner_life_h`` at s = 0.75 and the reference filling; per-region rates 30 / 50 / 20 % (shell / lifter
+faces / lifter tops); 1-sigma errors 5 % of the wear rate and 2 % of the power.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import warnings
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIOS = REPO / "scenarios"
+
+
+def _analytic_table(case, *, liner_life_h=8000.0, speeds=None, fillings=None, liner_states=None, wear_error=0.05,
+                    reference_filling=None):
+    from dem.campaign import default_backing_radius_m
+    from dem.empirical import morrell_net_power_W
+    from dem.profile_evolution import wearable_area_m2
+    from dem.surrogate import SurrogateTable
+    from twin.drive_transient import charge_bulk_density_kg_m3
+
+    rho, J_case = charge_bulk_density_kg_m3(case)
+    D, L = case.inside_diameter_m, case.full_length_m
+    backing = default_backing_radius_m(case)
+    dens = case.materials[case.liner_material].density_kg_m3
+    m_wear = wearable_area_m2(case.profile, backing) * L * dens
+    J_ref = reference_filling if reference_filling is not None else J_case
+
+    def power(s, J, w):
+        with np.errstate(invalid="ignore"):
+            return np.asarray(morrell_net_power_W(D, L, J, s, rho), float) * (1.0 - 0.15 * w)
+
+    P_ref = float(power(np.array(0.75), np.array(J_ref), np.array(0.0)))
+    k = m_wear / dens / (liner_life_h * 3600.0) / P_ref
+
+    def wear(s, J, w):
+        return k * power(s, J, w) * (s / 0.75) ** 2 * (1.0 + 0.3 * w)
+
+    axes = {"speed_fraction_critical": np.linspace(0.55, 0.90, 8) if speeds is None else speeds,
+            "filling_fraction": np.linspace(0.25, 0.45, 5) if fillings is None else fillings,
+            "liner_state": np.linspace(0.0, 0.6, 7) if liner_states is None else liner_states}
+    fns = {"net_power_W": power, "wear_volume_rate_m3_s": wear,
+           "useful_power_W": lambda s, J, w: power(s, J, w) * 0.5 * np.exp(-((s - 0.72 - 0.05 * w) / 0.2) ** 2),
+           "wear_shell_m3_s": lambda s, J, w: 0.3 * wear(s, J, w),
+           "wear_lifter_face_m3_s": lambda s, J, w: 0.5 * wear(s, J, w),
+           "wear_lifter_top_m3_s": lambda s, J, w: 0.2 * wear(s, J, w)}
+    errors = {"wear_volume_rate_m3_s": lambda s, J, w: wear_error * wear(s, J, w),
+              "net_power_W": lambda s, J, w: 0.02 * power(s, J, w)}
+    wc = math.sqrt(9.81 / (0.5 * D))
+    meta = {"inside_diameter_m": D, "full_length_m": L, "critical_speed_rad_s": wc, "charge_density_kg_m3": rho,
+            "liner_wearable_mass_kg": m_wear, "liner_mass_new_kg": m_wear / 0.6, "liner_density_kg_m3": dens,
+            "case_name": case.name, "case_hash": case.hash(), "source": "ANALYTIC test table (tests/twin/conftest.py)"}
+    units = {"net_power_W": "W", "wear_volume_rate_m3_s": "m^3/s", "useful_power_W": "W"}
+    return SurrogateTable.from_function(axes, fns, units=units, meta=meta, errors=errors)
+
+
+@pytest.fixture(scope="session")
+def analytic_table():
+    return _analytic_table
+
+
+@pytest.fixture(scope="session")
+def table_file(tmp_path_factory):
+    """``table_file(case_path, **kw)`` -> path of a saved analytic table of that case (cached per call)."""
+    from dem import MillCase
+
+    cache = {}
+
+    def make(case_path, sweep=None, **kw):
+        """``sweep``: a surrogate sweep file whose axes the stand-in copies (the real table's grid)."""
+        if sweep is not None and Path(sweep).is_file():
+            import tomllib
+
+            ax = tomllib.loads(Path(sweep).read_text())["axes"]
+            kw = dict(kw, speeds=tuple(ax["speed_fraction_critical"]), fillings=tuple(ax["filling_fraction"]),
+                      liner_states=tuple(ax["liner_state"]))
+        key = (str(case_path), tuple(sorted(kw.items())))
+        if key not in cache:
+            case = MillCase.from_toml(case_path)
+            p = tmp_path_factory.mktemp("tables") / f"{case.name}.npz"
+            _analytic_table(case, **{k: (np.asarray(v) if isinstance(v, tuple) else v) for k, v in kw.items()}).save(p)
+            cache[key] = p
+        return cache[key]
+
+    return make
+
+
+# horizons shortened for the tests (the CLI's --set overrides)
+SHORT = {
+    "maintenance_planning": {"horizon.duration_h": 2500.0, "horizon.liner_time_step_h": 168.0,
+                             "horizon.profile_steps": 3},
+    "closed_loop": {"horizon.duration_h": 0.1, "disturbances.hardness_steps": [[0.05, 1.15]]},
+    "drive_transient": {},          # seconds of simulated time: run as shipped (a few s of wall time)
+    "operator_advisory": {},
+}
+
+
+@pytest.fixture(scope="session")
+def drive_fmu(tmp_path_factory):
+    from drive_models.fmu import export_fmu
+
+    return export_fmu(tmp_path_factory.mktemp("fmu") / "drive.fmu")
+
+
+@pytest.fixture(scope="session")
+def shipped_runs(tmp_path_factory, table_file, request):
+    """Run every shipped scenario once (short horizons); returns {file name: (summary, out dir, stand_in)}."""
+    from twin.runner import run
+    from twin.scenario import Scenario
+
+    done = {}
+
+    def get(name):
+        if name in done:
+            return done[name]
+        path = SCENARIOS / name
+        import tomllib
+
+        raw = tomllib.loads(path.read_text())
+        kind = raw["kind"]
+        ov = dict(SHORT[kind])
+        stand_in = False
+        table = raw.get("mill", {}).get("table")
+        if table is not None and not (SCENARIOS / table).is_file():
+            sweep = SCENARIOS / table.replace(".npz", ".sweep.toml")
+            ov["mill.table"] = str(table_file(SCENARIOS / raw["mill"]["case"], sweep))
+            stand_in = True
+            warnings.warn(f"{name}: table {table} not shipped yet; ran on an analytic stand-in of the same mill")
+        if raw.get("drive", {}).get("model") == "fmu":
+            ov["drive.fmu"] = str(request.getfixturevalue("drive_fmu"))
+        sc = Scenario.from_toml(path, overrides=ov)
+        out = tmp_path_factory.mktemp(path.stem)
+        res = run(sc, out)
+        done[name] = (res.summary, out, stand_in)
+        return done[name]
+
+    return get
+
+

@@ -1,0 +1,68 @@
+"""Operator advisory (twin.advisory): the recommendation is the cost minimum over the band, a power
+limit binds when it should; table resampling for mpc is exact."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dem.surrogate import SurrogateTable
+from twin.advisory import advise
+from twin.closed_loop import refined_table
+from twin.tables import Economics, MillFacts
+
+FACTS = MillFacts(5.0, 6.0, math.sqrt(9.81 / 2.5), 3.0e4, 1.6e4, 7800.0, "test")
+ECON = Economics(0.08, 2e5, 0.25, 0.95, 6.0, 1.0, "useful_power_W")
+AXES = {"speed_fraction_critical": np.linspace(0.55, 0.90, 8), "filling_fraction": np.linspace(0.25, 0.45, 5),
+        "liner_state": np.linspace(0.0, 0.6, 4)}
+
+
+def _table():
+    P = lambda s, J, w: 2e6 * J / 0.35 * np.sin(np.pi * s / 1.9) * (1 - 0.15 * w)
+    return SurrogateTable.from_function(AXES, {
+        "net_power_W": P,
+        "useful_power_W": lambda s, J, w: P(s, J, w) * 0.5 * np.exp(-((s - 0.72) / 0.2) ** 2),
+        "wear_volume_rate_m3_s": lambda s, J, w: 2e-9 * P(s, J, w) / 1e6 * (s / 0.75) ** 2})
+
+
+def test_recommendation_is_the_cost_minimum():
+    """The recommended speed agrees with the minimum of the cost per tonne on a 2001-point grid to within
+    one grid spacing (the optimiser's tolerance is far finer than that)."""
+    t = _table()
+    a = advise(t, FACTS, ECON, filling_fraction=0.35, liner_state=0.1, band=(0.6, 0.85), candidates=11)
+    from twin.tables import operating_point
+
+    s = np.linspace(0.6, 0.85, 2001)
+    c = operating_point(t, FACTS, ECON, s, 0.35, 0.1)["cost_per_t"]
+    assert a.speed_fraction_critical == pytest.approx(s[np.argmin(c)], abs=2 * (s[1] - s[0]))
+    assert a.binding == "optimum" and a.reason.startswith("Run at")
+    assert len(a.candidates) == 11 and {"net_power_W", "useful_power_W", "wear_volume_rate_m3_s",
+                                        "cost_per_t"} <= set(a.candidates.columns)
+
+
+def test_power_limit_binds():
+    """With the limit below the unconstrained optimum's power, the advice sits on the limit (within 0.5 %)
+    and says so."""
+    t = _table()
+    free = advise(t, FACTS, ECON, filling_fraction=0.35, liner_state=0.1, band=(0.6, 0.85))
+    limit = 0.97 * free.point["net_power_W"]
+    a = advise(t, FACTS, ECON, filling_fraction=0.35, liner_state=0.1, band=(0.6, 0.85), max_power_W=limit)
+    assert a.point["net_power_W"] <= limit * (1 + 1e-9)
+    assert a.point["net_power_W"] == pytest.approx(limit, rel=5e-3)
+    assert a.binding == "power_limit" and "limit" in a.reason
+
+
+def test_resampled_table_is_exact():
+    """A cubic table with 2 and 3 nodes on some axes, resampled to >= 4 per axis, evaluates the same to
+    1e-9 relative at random points (the spline reproduces its own piecewise polynomials)."""
+    axes = {"speed_fraction_critical": np.array([0.65, 0.75, 0.85]), "filling_fraction": np.array([0.45, 0.65]),
+            "liner_state": np.array([0.0, 0.3])}
+    t = SurrogateTable.from_function(axes, {"net_power_W": lambda s, J, w: 1e6 * np.exp(s) * (1 + J) * (1 - w ** 2),
+                                            "wear_volume_rate_m3_s": lambda s, J, w: 1e-8 * s ** 3 + 0 * J + 0 * w})
+    r, changed = refined_table(t)
+    assert changed and all(len(x) >= 4 for x in r.axes.values())
+    rng = np.random.default_rng(1)
+    p = [rng.uniform(a[0], a[-1], 200) for a in axes.values()]
+    for n in t.outputs:
+        np.testing.assert_allclose(r.evaluate(n, *p), t.evaluate(n, *p), rtol=1e-9)

@@ -1,0 +1,58 @@
+"""The maintenance report opens in headless Chromium (Debian's chromium) and every image renders
+(naturalWidth > 0 after load). Skipped, saying so, only when no chromium binary is installed."""
+from __future__ import annotations
+
+import html
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+_PROBE = """<script>window.addEventListener('load', function () {
+ var r = Array.prototype.map.call(document.images, function (im) {
+   return {src: im.getAttribute('src'), w: im.naturalWidth, h: im.naturalHeight, complete: im.complete}; });
+ document.body.setAttribute('data-images', JSON.stringify(r)); });</script>"""
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome", "chrome"):
+        exe = shutil.which(name)
+        if exe:
+            return exe
+    return None
+
+
+def render_images(report: Path):
+    """Load ``report`` (a copy beside it with a probe script) and return its images as the browser sees them."""
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no chromium binary found (apt-get install -y chromium) to render report.html")
+    probe = report.with_name("report_render_probe.html")
+    probe.write_text(report.read_text(encoding="utf-8").replace("</body>", _PROBE + "</body>"), encoding="utf-8")
+    p = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                        "--allow-file-access-from-files", "--virtual-time-budget=10000", "--dump-dom", probe.as_uri()],
+                       capture_output=True, text=True, timeout=120)
+    m = re.search(r'data-images="([^"]*)"', p.stdout)
+    assert m, f"chromium did not finish loading the page (rc {p.returncode}): {p.stderr[-800:]}"
+    return json.loads(html.unescape(m.group(1)))
+
+
+def test_maintenance_report_renders_with_all_its_images(shipped_runs):
+    summary, out, _ = shipped_runs("mshts_5500x6500_maintenance.toml")
+    imgs = render_images(out / "report.html")
+    pngs = [f for f in summary["files"] if f.endswith(".png")]
+    # profile evolution, its zoom, wear with band, power and throughput, cost, calibration
+    assert len(imgs) == len(pngs) >= 6
+    assert {i["src"] for i in imgs} == set(pngs)
+    for i in imgs:
+        assert i["complete"] and i["w"] > 0 and i["h"] > 0, i
+
+
+def test_advisory_report_renders(shipped_runs):
+    _, out, _ = shipped_runs("mshts_5500x6500_advisory.toml")
+    imgs = render_images(out / "report.html")
+    assert imgs and all(i["w"] > 0 for i in imgs)

@@ -1,0 +1,154 @@
+"""Every shipped scenario runs and writes its files; the composer's models match DESIGN's fidelity table;
+each kind imports only the packages of its models.
+
+Scenarios whose surrogate table is not shipped yet run on an ANALYTIC stand-in table of the same mill
+(tests/twin/conftest.py) so that the wiring is still exercised; the test says so in its output.
+Horizons are shortened through overrides (the same ``--set`` mechanism as the CLI).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIOS = REPO / "scenarios"
+
+# DESIGN.md "fidelity", transcribed independently of twin.compose.FIDELITY
+DESIGN_FIDELITY = {
+    "operator_advisory": (["surrogates", "steady-state optimiser"], ["drive dynamics", "DEM"]),
+    "closed_loop": (["NMPC", "reduced drive", "charge dynamics", "surrogates"], ["dq motor", "DEM"]),
+    "drive_transient": (["VFD", "dq motor", "drive train"], ["liner wear", "DEM"]),
+    "maintenance_planning": (["surrogates", "liner life", "calibration"], ["drive", "NMPC inner loop"]),
+}
+BASELINE_NAMES = {"fixed_speed": "fixed-speed baseline", "power_pi": "power PI baseline"}
+
+SHORT = {
+    "maintenance_planning": {"horizon.duration_h": 2500.0, "horizon.liner_time_step_h": 168.0,
+                             "horizon.profile_steps": 3},
+    "closed_loop": {"horizon.duration_h": 0.1, "disturbances.hardness_steps": [[0.05, 1.15]]},
+    "drive_transient": {},
+    "operator_advisory": {},
+}          # as tests/twin/conftest.py (the fixtures run the scenarios with these)
+SERIES = {"maintenance_planning": ["liner_life.csv", "relinings.csv", "calibration.csv", "lifter_height.csv"],
+          "closed_loop": ["timeseries.csv"], "drive_transient": ["timeseries.csv"],
+          "operator_advisory": ["candidates.csv"]}
+
+ESSENTIAL = {"liner_life.csv": ["time_h", "liner_state", "net_power_W", "throughput_t_h"],
+             "timeseries.csv": ["time_s"], "candidates.csv": ["speed_fraction_critical", "cost_per_t"],
+             "calibration.csv": ["operating_h", "residual"], "lifter_height.csv": ["liner_state", "lifter_height_m"]}
+
+SHIPPED = sorted(p.name for p in SCENARIOS.glob("*.toml"))
+
+
+def _kind(path):
+    import tomllib
+
+    return tomllib.loads(path.read_text())["kind"]
+
+
+def test_one_scenario_of_each_kind_per_mill_is_shipped():
+    """Issue 8 item 9: seed 003 plant, lab mill, seed 000 and seed 004 SAG mills; one of each kind."""
+    import tomllib
+
+    kinds, cases = set(), set()
+    for name in SHIPPED:
+        raw = tomllib.loads((SCENARIOS / name).read_text())
+        kinds.add(raw["kind"])
+        cases.add(raw["mill"]["case"])
+    assert kinds == set(DESIGN_FIDELITY)
+    assert {"cases/mshts_5500x6500_slice.toml", "cases/lab_ball_mill_305.toml", "cases/sag_10370x5190_slice.toml",
+            "cases/sag_9480x4880_slice.toml"} <= cases
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_scenario_runs_and_writes_its_files(name, shipped_runs):
+    summary, out, stand_in = shipped_runs(name)
+    kind = summary["kind"]
+    assert (out / "summary.json").is_file() and (out / "report.html").is_file()
+    assert json.loads((out / "summary.json").read_text())["name"] == summary["name"]
+    for f in summary["files"]:
+        assert (out / f).is_file(), f
+    html = (out / "report.html").read_text()
+    for f in summary["files"]:
+        if f.endswith(".png"):
+            assert f"src='{f}'" in html, f"{f} is not shown in the report"
+    for series in SERIES[kind]:
+        if series == "calibration.csv" and "calibration" not in summary["results"]:
+            continue
+        df = pd.read_csv(out / series)
+        assert len(df) >= 1 or series == "relinings.csv", series      # no relining within a short horizon
+        cols = ESSENTIAL.get(series, []) + ({"closed_loop": ["speed_rad_s", "power_W"],
+                                             "drive_transient": ["mill_speed_rad_s", "stator_current_A"]}.get(kind, [])
+                                            if series == "timeseries.csv" else [])
+        for col in cols:
+            assert np.isfinite(df[col].to_numpy(float)).all(), f"{series}: {col}"
+    # the composer's models are DESIGN's fidelity table (baselines named in the NMPC's place)
+    built, skipped = DESIGN_FIDELITY[kind]
+    built = list(built)
+    if kind == "closed_loop":
+        ctl = summary["results"]["controller"]
+        if ctl != "nmpc":
+            built[0] = BASELINE_NAMES[ctl]
+    assert summary["models"]["built"] == built
+    assert summary["models"]["skipped"] == skipped
+
+
+def test_maintenance_plan_physics(shipped_runs):
+    """Power falls as the liner wears (seed 001) until relining; the band brackets the nominal date."""
+    summary, out, _ = shipped_runs("mshts_5500x6500_maintenance.toml")
+    df = pd.read_csv(out / "liner_life.csv")
+    r = summary["results"]
+    first = r["first_relining_h"] if r["first_relining_h"] is not None else df["time_h"].iloc[-1]
+    before = df[(df["time_h"] < first) & (df["availability"] > 0)]
+    # the analytic / DEM tables lose power with w: a worn liner lifts less (seed 001 Sec. 4)
+    assert before["net_power_W"].iloc[-1] < before["net_power_W"].iloc[0]
+    assert (before["liner_state"].diff().dropna() >= -1e-15).all()       # w never decreases between relinings
+    assert (df["liner_state_low_wear"] <= df["liner_state_high_wear"] + 1e-12)[df["time_h"] < first].all()
+    lo, hi = r["first_relining_band_h"]
+    if r["first_relining_h"] is not None:
+        assert lo <= r["first_relining_h"] and (hi is None or r["first_relining_h"] <= hi)
+
+
+_PROBE = r"""
+import sys, json
+from twin.scenario import Scenario
+from twin.runner import run
+sc = Scenario.from_toml(sys.argv[1], overrides=json.loads(sys.argv[2]))
+run(sc, sys.argv[3])
+mods = sorted(m for m in sys.modules if m.split('.')[0] in ('mpc', 'drive_models', 'twin', 'dem'))
+print(json.dumps(mods))
+"""
+
+
+@pytest.mark.parametrize("name,absent", [
+    ("lab_ball_mill_305_advisory.toml", ["mpc", "drive_models", "twin.liner_life", "twin.drive_transient"]),
+    ("sag_9480x4880_speed_ramp.toml", ["mpc", "dem.surrogate", "twin.liner_life", "twin.tables", "twin.calibration"]),
+    ("mshts_5500x6500_maintenance.toml", ["mpc", "drive_models", "twin.drive_transient", "twin.closed_loop"]),
+])
+def test_kind_builds_only_its_models(name, absent, tmp_path, table_file):
+    """A fresh interpreter runs the scenario; the packages of the skipped models were never imported
+    (the maintenance plan never builds the dq motor nor the NMPC; the drive transient never the liner)."""
+    import tomllib
+
+    raw = tomllib.loads((SCENARIOS / name).read_text())
+    ov = dict(SHORT[raw["kind"]])
+    if raw["kind"] == "maintenance_planning":
+        ov.update({"horizon.duration_h": 500.0, "horizon.profile_steps": 3, "horizon.liner_time_step_h": 168.0})
+        short = tmp_path / "heights.csv"          # three readings over 400 h: a quick calibration
+        short.write_text("operating_h,lifter_height_m\n0,0.076\n200,0.0745\n400,0.0728\n")
+        ov["liner.measurements_csv"] = str(short)
+    table = raw.get("mill", {}).get("table")
+    if table is not None and not (SCENARIOS / table).is_file():
+        ov["mill.table"] = str(table_file(SCENARIOS / raw["mill"]["case"], SCENARIOS / table.replace(".npz", ".sweep.toml")))
+    p = subprocess.run([sys.executable, "-c", _PROBE, str(SCENARIOS / name), json.dumps(ov), str(tmp_path)],
+                       capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    mods = json.loads(p.stdout.strip().splitlines()[-1])
+    for a in absent:
+        assert not any(m == a or m.startswith(a + ".") for m in mods), f"{name} imported {a}"

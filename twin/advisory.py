@@ -1,0 +1,122 @@
+"""Operator advisory: the recommended mill speed now, for the current filling, liner state and ore hardness.
+
+Steady-state optimiser over the speed band (fractions of critical speed): every candidate speed is
+evaluated on the surrogates (:func:`twin.tables.operating_point`: net power, useful grinding power,
+wear rate, throughput by the specific-energy method, cost per tonne of energy plus liner), candidates
+drawing more than the power limit are infeasible, and the best feasible candidate (lowest cost per
+tonne, or highest throughput) is refined by bounded scalar minimisation (Brent, scipy
+``minimize_scalar``) between its neighbours. The reason is one sentence naming what decided it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dem.errors import InputError
+
+from .tables import operating_point
+
+
+@dataclass
+class Advice:
+    speed_fraction_critical: float
+    speed_rpm: float
+    point: dict                 # operating_point at the recommended speed (scalars)
+    candidates: "object"        # pandas DataFrame, one row per candidate speed
+    reason: str
+    binding: str                # "optimum" | "power_limit" | "band_low" | "band_high"
+    objective: str
+
+
+def _scalar(d):
+    return {k: float(np.asarray(v).ravel()[0]) for k, v in d.items()}
+
+
+def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band, objective: str = "min_cost_per_tonne",
+           max_power_W: float | None = None, candidates: int = 9, wear_scale_factor: float = 1.0,
+           hardness_factor: float | None = None, currency: str = "USD") -> Advice:
+    """Recommended speed and the candidate table (see the module docstring)."""
+    import pandas as pd
+    from scipy.optimize import minimize_scalar
+
+    lo, hi = band
+    ax = t.axes["speed_fraction_critical"]
+    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
+        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
+                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
+    for name, v in (("operation.filling_fraction", filling_fraction), ("liner.state", liner_state)):
+        axis = t.axes["filling_fraction" if "filling" in name else "liner_state"]
+        if not axis[0] - 1e-12 <= v <= axis[-1] + 1e-12:
+            raise InputError(name, v, f"must lie within the table's axis [{axis[0]:g}, {axis[-1]:g}]")
+    s = np.linspace(lo, hi, candidates)
+    kw = dict(wear_scale_factor=wear_scale_factor, hardness_factor=hardness_factor)
+    pts = operating_point(t, facts, econ, s, filling_fraction, liner_state, **kw)
+    feasible = np.ones(s.shape, bool) if max_power_W is None else pts["net_power_W"] <= max_power_W
+    if not feasible.any():
+        raise InputError("operation.max_power_W", max_power_W,
+                         f"no speed in the band draws less (lowest {pts['net_power_W'].min():.4g} W at "
+                         f"{s[np.argmin(pts['net_power_W'])]:.3f} of critical)")
+
+    def score(x):
+        p = operating_point(t, facts, econ, x, filling_fraction, liner_state, **kw)
+        val = float(p["cost_per_t"]) if objective == "min_cost_per_tonne" else -float(p["throughput_t_h"])
+        if max_power_W is not None and float(p["net_power_W"]) > max_power_W:
+            val += 1e6 * (float(p["net_power_W"]) / max_power_W - 1.0) + 1e3
+        return val
+
+    obj = pts["cost_per_t"] if objective == "min_cost_per_tonne" else -pts["throughput_t_h"]
+    obj = np.where(feasible, obj, np.inf)
+    i = int(np.argmin(obj))
+    a, b = s[max(i - 1, 0)], s[min(i + 1, len(s) - 1)]
+    best = s[i]
+    if b > a:
+        r = minimize_scalar(score, bounds=(a, b), method="bounded", options={"xatol": 1e-5 * (hi - lo)})
+        if r.success and score(r.x) <= score(best):
+            best = float(r.x)
+    p = _scalar(operating_point(t, facts, econ, best, filling_fraction, liner_state, **kw))
+    rpm = best * facts.critical_speed_rad_s * 60.0 / (2.0 * np.pi)
+    # what decided it
+    tol = 1e-3 * (hi - lo)
+    power_bound = max_power_W is not None and p["net_power_W"] >= 0.995 * max_power_W
+    if power_bound:
+        binding = "power_limit"
+    elif best <= lo + tol:
+        binding = "band_low"
+    elif best >= hi - tol:
+        binding = "band_high"
+    else:
+        binding = "optimum"
+    rows = pd.DataFrame({
+        "speed_fraction_critical": s, "speed_rpm": s * facts.critical_speed_rad_s * 60 / (2 * np.pi),
+        "net_power_W": pts["net_power_W"], "useful_power_W": pts["useful_power_W"],
+        "grinding_power_W": pts["grinding_power_W"], "wear_volume_rate_m3_s": pts["wear_volume_rate_m3_s"],
+        "liner_state_rate_per_h": pts["liner_state_rate_1_s"] * 3600.0, "throughput_t_h": pts["throughput_t_h"],
+        "energy_cost_per_t": np.where(pts["throughput_kg_s"] > 0, pts["energy_cost_rate_per_s"] / (pts["throughput_kg_s"] / 1000), np.inf),
+        "liner_cost_per_t": np.where(pts["throughput_kg_s"] > 0, pts["liner_cost_rate_per_s"] / (pts["throughput_kg_s"] / 1000), np.inf),
+        "cost_per_t": pts["cost_per_t"], "feasible": feasible})
+    reason = _reason(binding, objective, best, p, rows, max_power_W, currency)
+    return Advice(float(best), float(rpm), p, rows, reason, binding, objective)
+
+
+def _reason(binding, objective, s, p, rows, pmax, cur):
+    pct = f"{100 * s:.1f} % of critical"
+    cost = f"{p['cost_per_t']:.3g} {cur}/t"
+    if binding == "power_limit":
+        return (f"Run at {pct}: the highest throughput the drive allows ({p['throughput_t_h']:.4g} t/h at "
+                f"{p['net_power_W'] / 1e3:.4g} kW, the {pmax / 1e3:.4g} kW limit) at {cost}.")
+    if objective == "max_throughput":
+        edge = {"band_high": "the top of the allowed speed band", "band_low": "the bottom of the allowed band"}
+        where = edge.get(binding, "the throughput peak, beyond which the charge centrifuges and grinds less")
+        return f"Run at {pct}: {where} gives the most ore ground, {p['throughput_t_h']:.4g} t/h at {cost}."
+    feas = rows[rows["feasible"]]
+    lo, hi = feas.iloc[0], feas.iloc[-1]
+    if binding == "band_high":
+        return (f"Run at {pct}, the top of the band: cost per tonne still falls with speed ({cost}, against "
+                f"{lo['cost_per_t']:.3g} {cur}/t at the bottom), as throughput grows faster than energy and liner wear.")
+    if binding == "band_low":
+        return (f"Run at {pct}, the bottom of the band: faster running costs more per tonne ({hi['cost_per_t']:.3g} "
+                f"against {cost}), as liner wear and energy grow faster than throughput.")
+    return (f"Run at {pct}: the lowest cost per tonne ({cost}); slower speeds grind too little for the power drawn "
+            f"({lo['cost_per_t']:.3g} {cur}/t at {100 * lo['speed_fraction_critical']:.0f} %), faster ones wear the liner "
+            f"more than they add throughput ({hi['cost_per_t']:.3g} {cur}/t at {100 * hi['speed_fraction_critical']:.0f} %).")

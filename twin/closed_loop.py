@@ -1,0 +1,283 @@
+"""Closed loop over hours: NMPC (or a baseline) + drive (Python reduced drive or the drive FMU) + mill.
+
+Built on :mod:`mpc` (issue 7): the controller's plant :class:`mpc.MillPlant` from the scenario's table,
+drive limits from the scenario's motor and gear (:meth:`mpc.DriveLimits.from_drive`), ore and charge
+(:class:`mpc.OreSettings`), economics (:class:`mpc.EconomicSettings`); the "true" mill
+:class:`mpc.MillSimulator` with a drive; the runner :func:`mpc.run_closed_loop`
+(``u = controller.make_step(x_hat); y = sim.step(u); x_hat = estimator.update(y)``).
+
+Drives:
+
+* ``model = "python"`` — :class:`ScenarioReducedDrive`: the scenario's own motor and drive train
+  (:func:`twin.drive_transient.build_drive`) as drive_models' V/f drive with the reduced (steady-state)
+  motor, loaded with the table's net power, integrated by CVODES over each substep. (``mpc.ReducedDrive``
+  is the same construction for the seed-003 drive only.)
+* ``model = "fmu"`` — :class:`mpc.FmuDrive`: the seed-003 drive FMU through fmpy (reduced motor); only for
+  the seed-003 mill, whose drive the FMU is.
+
+Multi-rate: the controller acts every ``sample_time_s``; the drive and the charge advance in substeps of
+``drive_time_step_s`` (default min(10 s, sample)); the liner state moves with the wear rate at the
+substep (a slow parameter for the controller).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from dem.errors import InputError
+
+from . import report as rp
+
+
+class ScenarioReducedDrive:
+    """The scenario's V/f drive with the reduced motor and the table's load (the interface of
+    ``mpc.ReducedDrive``: ``reset``, ``advance``, ``set_liner_state``)."""
+
+    def __init__(self, scenario, case, plant, liner_state: float = 0.0):
+        import casadi as ca
+
+        from mpc.plant import sx_interpolant
+
+        from .drive_transient import build_drive
+
+        wc = plant.critical_speed_rad_s
+        w_sym = ca.SX.sym("w")
+        # refine 3: a cubic B-spline needs >= 4 samples per axis (tables may have 2 or 3 nodes on one)
+        fP = sx_interpolant(plant.table, "net_power_W", refine=3)
+        self.system, self.parts = build_drive(scenario, case, "reduced", power=lambda speed, J: fP(speed / wc, J, w_sym))
+        self.liner_state = float(liner_state)
+        x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
+        rhs = self.system.updfcn(0.0, x, u, self.system.params)
+        y = self.system.outfcn(0.0, x, u, self.system.params)
+        p = ca.vertcat(u, w_sym)
+        self._rhs = ca.Function("drive_rhs", [x, p], [rhs])
+        self._out = ca.Function("drive_out", [x, p], [y])
+        self._ode = {"x": x, "p": p, "ode": rhs}
+        self._integrators = {}
+        self.outputs = self.system.outputs
+        self.x = None
+
+    def _integrator(self, dt):
+        import casadi as ca
+
+        key = round(float(dt), 9)
+        if key not in self._integrators:
+            self._integrators[key] = ca.integrator("drive_int", "cvodes", self._ode, 0.0, float(dt),
+                                                   {"abstol": 1e-8, "reltol": 1e-8, "max_num_steps": 100000})
+        return self._integrators[key]
+
+    def set_liner_state(self, w: float):
+        self.liner_state = float(w)
+
+    def reset(self, speed_rad_s: float, filling_fraction: float):
+        from scipy.optimize import fsolve
+
+        m, d = self.system.params.motor, self.system.params.drivetrain
+        w_set = m.pole_pairs * d.gear_ratio * speed_rad_s
+        p = [speed_rad_s, filling_fraction, self.liner_state]
+        f = lambda z: np.asarray(self._rhs([z[0], w_set, z[1]], p)).ravel()[[0, 2]]
+        z = fsolve(f, [speed_rad_s * d.gear_ratio, m.rated_slip * m.rated_omega_e * 0.3], xtol=1e-12)
+        self.x = np.array([z[0], w_set, z[1]])
+        return self._report(p)
+
+    def _report(self, p):
+        y = np.asarray(self._out(self.x, p)).ravel()
+        o = dict(zip(self.outputs, y.tolist()))
+        return {"speed_rad_s": o["mill_speed_rad_s"], "stator_current_A": o["stator_current_A"],
+                "electrical_power_W": o["electrical_power_W"], "motor_torque_N_m": o["electromagnetic_torque_N_m"],
+                "mill_power_W": o["mill_power_W"]}
+
+    def advance(self, speed_setpoint_rad_s: float, filling_fraction: float, dt_s: float) -> dict:
+        p = [speed_setpoint_rad_s, filling_fraction, self.liner_state]
+        self.x = np.asarray(self._integrator(dt_s)(x0=self.x, p=p)["xf"]).ravel()
+        return self._report(p)
+
+
+def _steps(points, default):
+    """Piecewise-constant function of time [s] from [(t_s, value), ...]."""
+    if not points:
+        return lambda t: float(default)
+    ts = np.array([p[0] for p in points])
+    vs = np.array([p[1] for p in points])
+    first = float(default) if ts[0] > 0 else float(vs[0])
+
+    def f(t):
+        i = int(np.searchsorted(ts, t, side="right")) - 1
+        return first if i < 0 else float(vs[i])
+
+    return f
+
+
+def refined_table(t, min_nodes: int = 4):
+    """The same surrogate on a grid with at least ``min_nodes`` nodes per axis, sampled from the table's
+    own spline (values and errors). mpc's SX splines (``mpc.plant.sx_interpolant``, the simulator's
+    "truth") need >= 4 nodes per axis, and shipped sweeps have 2-3 on some axes. The resampling is exact
+    to rounding for a cubic table: per axis the table is a polynomial of degree min(3, n - 1) between its
+    nodes, which the not-a-knot cubic spline through the finer samples reproduces."""
+    from dem.surrogate import SurrogateTable
+
+    if all(len(x) >= min_nodes for x in t.axes.values()) or t.method != "cubic":
+        return t, False
+    axes = {}
+    for k, x in t.axes.items():
+        r = 1 if len(x) >= min_nodes else int(np.ceil((min_nodes - 1) / (len(x) - 1)))
+        axes[k] = np.concatenate([np.linspace(a, b, r + 1)[:-1] for a, b in zip(x[:-1], x[1:])] + [x[-1:]])
+    mesh = np.meshgrid(*axes.values(), indexing="ij")
+    values = {n: t.evaluate(n, *mesh) for n in t.outputs}
+    errors = {n: t.error(n, *mesh) for n in t.errors}
+    prov = dict(t.provenance, resampled_for="mpc SX splines (>= 4 nodes per axis), twin.closed_loop.refined_table")
+    return SurrogateTable(axes, values, errors, dict(t.units), dict(t.meta), prov, t.method), True
+
+
+def build(sc, case, t, out):
+    """Plant, controller, estimator, simulator and disturbances of a closed-loop scenario."""
+    import mpc
+
+    from .tables import mill_facts
+
+    facts = mill_facts(t)
+    wc = facts.critical_speed_rad_s
+    lo, hi = sc.operation.speed_band_fraction_critical
+    ax = t.axes["speed_fraction_critical"]
+    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
+        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
+                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
+    w0 = sc.liner.state
+    J0 = sc.operation.filling_fraction
+    H0 = sc.ore.hardness_factor
+    s0 = sc.operation.speed_fraction_critical
+    Ts = sc.horizon.sample_time_s
+    d = sc.drive
+    if d.model == "fmu":
+        from drive_models.drive import seed003_vf_drive
+        from drive_models.drivetrain import SEED003_MILL
+
+        D_fmu = SEED003_MILL.inside_diameter_m(0.0)
+        if abs(facts.inside_diameter_m - D_fmu) > 0.02 * D_fmu:
+            raise InputError("drive.model", "fmu", f"the drive FMU is the seed-003 drive (D = {D_fmu:g} m); "
+                                                   f"this mill has D = {facts.inside_diameter_m:g} m: use model = \"python\"")
+        system = seed003_vf_drive("reduced")
+    else:
+        from .drive_transient import build_drive
+
+        # numeric load: the table's net power at the liner state now (limits and drive efficiency only)
+        system, _ = build_drive(sc, case, "reduced", power=lambda speed, J: float(t.evaluate(
+            "net_power_W", speed / wc, J, w0, extrapolation="clamp")))
+    lim_kw = {"speed_min_fraction_critical": lo, "speed_max_fraction_critical": hi,
+              "drive_time_constant_s": d.drive_time_constant_s}
+    if d.model != "fmu":
+        # the motor's efficiency at this mill's operating point (mill power / electrical power / gear):
+        # mpc.DriveLimits.from_drive evaluates it at the seed-003 mill's speed, so it is given here
+        from drive_models.drive import equilibrium
+
+        u_op = [s0 * wc, J0]
+        y_op = dict(zip(system.outputs, system.output(0.0, equilibrium(system, u_op), u_op)))
+        lim_kw["motor_efficiency"] = float(y_op["mill_power_W"] / y_op["electrical_power_W"]
+                                           / system.params.drivetrain.gear_efficiency)
+    if d.process_ramp_rad_s2 is not None:
+        lim_kw["ramp_rate_rad_s2"] = d.process_ramp_rad_s2
+    limits = mpc.DriveLimits.from_drive(system, **lim_kw)
+    ore = mpc.OreSettings(specific_energy_kWh_t=sc.ore.specific_energy_kWh_t, **sc.ore.charge)
+    econ = mpc.EconomicSettings(energy_price_per_MWh=1000.0 * sc.economics.energy_price_per_kWh,
+                                relining_cost=sc.economics.reline_cost, **sc.controller.economics)
+    plant = mpc.MillPlant(t, limits, ore, econ)
+    c = sc.controller
+    if c.type == "nmpc":
+        ctrl = mpc.NMPC(plant, mpc.NMPCSettings(horizon=c.prediction_horizon_steps, sample_time_s=Ts, solver=c.solver,
+                                                max_time_s=c.max_time_s))
+    elif c.type == "fixed_speed":
+        ctrl = mpc.FixedSpeed(plant, speed_rad_s=s0 * wc, sample_time_s=Ts)
+    else:
+        pis = {"power_setpoint_W": c.power_setpoint_W}
+        if c.pi_gain_rad_s_per_W is not None:
+            pis["gain_rad_s_per_W"] = c.pi_gain_rad_s_per_W
+        if c.pi_integral_time_s is not None:
+            pis["integral_time_s"] = c.pi_integral_time_s
+        ctrl = mpc.PowerPI(plant, mpc.PISettings(**pis), Ts, initial_speed_rad_s=s0 * wc)
+    dist_kw = {k: v for k, v in sc.disturbances.items()
+               if k in ("power_noise_std_W", "weight_noise_std_kg", "speed_noise_std_rad_s", "feed_noise_std_t_h")}
+    est = None
+    if c.estimator == "ekf":
+        ekw = {}
+        if "power_noise_std_W" in dist_kw and dist_kw["power_noise_std_W"] > 0:
+            ekw["power_std_W"] = dist_kw["power_noise_std_W"]
+        if "weight_noise_std_kg" in dist_kw:
+            ekw["weight_std_kg"] = dist_kw["weight_noise_std_kg"] if dist_kw["weight_noise_std_kg"] > 0 else None
+        est = mpc.EKF(plant, mpc.EKFSettings(**ekw), filling0=J0, hardness0=H0)
+    if d.model == "fmu":
+        path = d.fmu_path
+        if path is None:
+            from drive_models.fmu import export_fmu
+
+            path = export_fmu(out / "drive.fmu")
+        drive = mpc.FmuDrive(path, fidelity=0, substep_s=d.fmu_substep_s, liner_state=w0)
+    else:
+        drive = ScenarioReducedDrive(sc, case, plant, w0)
+    sub = sc.horizon.drive_time_step_s or min(10.0, Ts)
+    sim = mpc.MillSimulator(plant, drive, speed_rad_s=s0 * wc, filling_fraction=J0, hardness=H0, liner_state=w0,
+                            substep_s=sub)
+    dist = mpc.Disturbances(hardness=_steps(sc.disturbances.get("hardness_steps", []), H0),
+                            feed_t_h=_steps(sc.disturbances.get("feed_steps", []), ore.nominal_feed_t_h), **dist_kw)
+    return plant, ctrl, est, sim, dist, drive, sub
+
+
+def run_closed_loop_scenario(sc, case, out, store):
+    import time as _time
+
+    import mpc
+
+    from .tables import load_table, mill_facts
+
+    t = load_table(sc.mill.table_path, case)
+    facts = mill_facts(t)
+    t, resampled = refined_table(t)
+    t0 = _time.perf_counter()
+    plant, ctrl, est, sim, dist, drive, sub = build(sc, case, t, out)
+    t_build = _time.perf_counter() - t0
+    res = mpc.run_closed_loop(ctrl, sim, est, dist, sc.horizon.duration_s, sc.horizon.sample_time_s,
+                              seed=sc.disturbances.get("seed", 0))
+    if hasattr(drive, "close"):
+        drive.close()
+    fr = res.frame.copy()
+    fr.insert(1, "time_h", fr["time_s"] / 3600.0)
+    wc = facts.critical_speed_rad_s
+    fr["speed_fraction_critical"] = fr["speed_rad_s"] / wc
+    fr["speed_setpoint_fraction_critical"] = fr["speed_setpoint_rad_s"] / wc
+    k = dict(res.kpis)
+    k["build_wall_s"] = t_build
+    k["loop_wall_s"] = _time.perf_counter() - t0 - t_build
+    # plots
+    fig, ax = rp.figure(4, 1, size=(8, 10), sharex=True)
+    h = fr["time_h"]
+    ax[0, 0].plot(h, 100 * fr["speed_fraction_critical"], label="speed")
+    ax[0, 0].step(h, 100 * fr["speed_setpoint_fraction_critical"], where="pre", ls="--", label="setpoint")
+    ax[0, 0].set_ylabel("speed [% critical]")
+    ax[0, 0].legend(fontsize=8)
+    ax[1, 0].plot(h, fr["power_W"] / 1e3, label="electrical power")
+    ax[1, 0].set_ylabel("power [kW]")
+    ax[2, 0].plot(h, fr["filling_fraction"], label="filling (true)")
+    ax[2, 0].plot(h, fr["filling_estimate"], ls="--", label="filling (estimate)")
+    ax[2, 0].set_ylabel("filling [-]")
+    ax[2, 0].legend(fontsize=8)
+    ax[3, 0].plot(h, fr["hardness"], label="hardness (true)")
+    ax[3, 0].plot(h, fr["hardness_estimate"], ls="--", label="hardness (estimate)")
+    ax2 = ax[3, 0].twinx()
+    ax2.plot(h, fr["throughput_t_h"], color="C2", lw=0.8)
+    ax2.set_ylabel("throughput [t/h]", color="C2")
+    ax[3, 0].set_ylabel("hardness [-]")
+    ax[3, 0].set_xlabel("time [h]")
+    ax[3, 0].legend(fontsize=8)
+    img = rp.save(fig, out / "closed_loop.png")
+    results = {"kpis": k, "controller": sc.controller.type, "table_resampled_for_mpc": resampled, "estimator": sc.controller.estimator,
+               "drive": "drive FMU (fmpy)" if sc.drive.model == "fmu" else "Python reduced drive",
+               "liner_state_start": sc.liner.state, "liner_state_end": float(fr["liner_state"].iloc[-1]),
+               "limits": {"speed_band_fraction_critical": list(sc.operation.speed_band_fraction_critical),
+                          "max_stator_current_A": plant.limits.max_stator_current_A,
+                          "max_electrical_power_W": plant.limits.max_electrical_power_W,
+                          "ramp_rate_rad_s2": plant.limits.ramp_rate_rad_s2}}
+    sec = rp.Section("Closed loop", [f"{sc.controller.type} with {results['drive']}, estimator {sc.controller.estimator}, "
+                                     f"{sc.horizon.duration_s / 3600:.3g} h at {sc.horizon.sample_time_s:g} s samples."],
+                     [(img, "Speed, power, filling and hardness (true and estimated), throughput")],
+                     [("KPIs", [(a, b) for a, b in k.items()])])
+    rates = {"controller_sample_s": sc.horizon.sample_time_s, "drive_and_charge_substep_s": sub,
+             "liner_state": "integrated at the drive substep (slow parameter of the controller)"}
+    return results, [sec], {"timeseries": fr}, [img], rates, {}
