@@ -107,6 +107,21 @@ def _steps(points, default):
     return f
 
 
+def wear_scaled_table(t, k: float):
+    """The table with every wear-rate output (``wear_*_m3_s``) and its error times the scenario's wear
+    scale factor k (real wear / table wear), so the controller's liner cost and the simulated liner state
+    use the calibrated rate, as the liner-life model does."""
+    if k == 1.0:
+        return t
+    from dem.surrogate import SurrogateTable
+
+    names = [n for n in t.outputs if n.startswith("wear_") and n.endswith("_m3_s")]
+    values = {n: (v * k if n in names else v) for n, v in t.values.items()}
+    errors = {n: (e * k if n in names else e) for n, e in t.errors.items()}
+    prov = dict(t.provenance, wear_scale_factor=k)
+    return SurrogateTable(t.axes, values, errors, t.units, t.meta, prov, t.method)
+
+
 def refined_table(t, min_nodes: int = 4):
     """The same surrogate on a grid with at least ``min_nodes`` nodes per axis, sampled from the table's
     own spline (values and errors). mpc's SX splines (``mpc.plant.sx_interpolant``, the simulator's
@@ -229,6 +244,7 @@ def run_closed_loop_scenario(sc, case, out, store):
 
     t = load_table(sc.mill.table_path, case)
     facts = mill_facts(t)
+    t = wear_scaled_table(t, sc.liner.wear_scale_factor)
     t, resampled = refined_table(t)
     t0 = _time.perf_counter()
     plant, ctrl, est, sim, dist, drive, sub = build(sc, case, t, out)
