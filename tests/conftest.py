@@ -1,5 +1,5 @@
 import sys
 from pathlib import Path
 
-# the test helpers in tests/dem/conftest.py are importable as ``conftest`` from the dem tests
+# the DEM test builders (tests/dem/dem_builders.py) are importable from every test
 sys.path.insert(0, str(Path(__file__).parent / "dem"))

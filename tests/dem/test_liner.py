@@ -55,7 +55,7 @@ def test_geometric_classification_matches_generated_tags():
 
 
 def _case_dict(csv):
-    from conftest import case_dict
+    from dem_builders import case_dict
 
     d = case_dict()
     d["liner"] = {"material": "steel", "profile_csv": str(csv)}

@@ -9,7 +9,7 @@ from dem.simulation import simulate
 
 @pytest.fixture(scope="module")
 def runs():
-    from conftest import case_dict
+    from dem_builders import case_dict
 
     out = {f: simulate(MillCase.from_dict(case_dict(**{"speed.fraction_critical": f}))) for f in (0.40, 0.75)}
     # centrifuging: twelve lifters (pockets of 30 deg: with mu = 0.3 < g / (omega^2 R) balls would slide
