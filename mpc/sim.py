@@ -30,29 +30,41 @@ from dem.errors import InputError
 
 # ------------------------------------------------------------------------------------------------ drives
 class ReducedDrive:
-    """drive_models' V/f drive with the reduced (steady-state) motor, integrated by CVODES.
+    """A V/f drive with the reduced (steady-state) motor, loaded with a table's net power, integrated by
+    CVODES.
 
     Parameters
     ----------
     plant : MillPlant  Gives the load power (its table) and the mill's critical speed.
     liner_state : float  Liner state for the load power (updated by :meth:`set_liner_state`).
+    build_system : callable or None  ``build_system(power) -> IOSystem``: the drive (drive_models'
+        ``vf_drive(..., fidelity="reduced")``) with the load ``power(speed_rad_s, filling_fraction) -> W``;
+        None: the seed-003 4 MW drive.
+    power : callable or None  ``power(speed_fraction_critical, filling_fraction, liner_state) -> W`` on
+        CasADi SX; None: the plant's own net-power model.
+    slip_guess_fraction : float  Start of the equilibrium search, as a fraction of rated slip [-].
     """
 
-    def __init__(self, plant, liner_state: float = 0.0):
+    def __init__(self, plant, liner_state: float = 0.0, build_system=None, power=None,
+                 slip_guess_fraction: float = 0.6):
         import casadi as ca
-        from drive_models.drive import seed003_vf_drive, vf_drive
-        from drive_models.drivetrain import MillLoad
 
-        base = seed003_vf_drive("reduced")
         self.plant = plant
         self.liner_state = float(liner_state)
+        self.slip_guess_fraction = float(slip_guess_fraction)
         wc = plant.critical_speed_rad_s
         w_sym = ca.SX.sym("w")
-        fP = plant._fP
-        load = MillLoad(lambda speed, J: fP(speed / wc, J, w_sym))
-        P = base.params
-        self.system = vf_drive(P.motor, P.drivetrain, load, control=P.control, converter=P.converter,
-                               fidelity="reduced")
+        fP = plant._fP if power is None else power
+        load_power = lambda speed, J: fP(speed / wc, J, w_sym)
+        if build_system is None:
+            from drive_models.drive import seed003_vf_drive, vf_drive
+            from drive_models.drivetrain import MillLoad
+
+            P = seed003_vf_drive("reduced").params
+            self.system = vf_drive(P.motor, P.drivetrain, MillLoad(load_power), control=P.control,
+                                   converter=P.converter, fidelity="reduced")
+        else:
+            self.system = build_system(load_power)
         x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
         rhs = self.system.updfcn(0.0, x, u, self.system.params)
         y = self.system.outfcn(0.0, x, u, self.system.params)
@@ -84,7 +96,8 @@ class ReducedDrive:
         w_set = m.pole_pairs * d.gear_ratio * speed_rad_s
         p = [speed_rad_s, filling_fraction, self.liner_state]
         f = lambda z: np.asarray(self._rhs([z[0], w_set, z[1]], p)).ravel()[[0, 2]]
-        z = fsolve(f, [speed_rad_s * d.gear_ratio, m.rated_slip * m.rated_omega_e * 0.6], xtol=1e-12)
+        z = fsolve(f, [speed_rad_s * d.gear_ratio, m.rated_slip * m.rated_omega_e * self.slip_guess_fraction],
+                   xtol=1e-12)
         self.x = np.array([z[0], w_set, z[1]])
         return self._report(p)
 

@@ -8,10 +8,9 @@ drive limits from the scenario's motor and gear (:meth:`mpc.DriveLimits.from_dri
 
 Drives:
 
-* ``model = "python"`` — :class:`ScenarioReducedDrive`: the scenario's own motor and drive train
-  (:func:`twin.drive_transient.build_drive`) as drive_models' V/f drive with the reduced (steady-state)
-  motor, loaded with the table's net power, integrated by CVODES over each substep. (``mpc.ReducedDrive``
-  is the same construction for the seed-003 drive only.)
+* ``model = "python"`` — :func:`scenario_reduced_drive`: :class:`mpc.ReducedDrive` built on the scenario's
+  own motor and drive train (:func:`twin.drive_transient.build_drive`): drive_models' V/f drive with the
+  reduced (steady-state) motor, loaded with the table's net power, integrated by CVODES over each substep.
 * ``model = "fmu"`` — :class:`mpc.FmuDrive`: the seed-003 drive FMU through fmpy (reduced motor); only for
   the seed-003 mill, whose drive the FMU is.
 
@@ -28,68 +27,19 @@ from dem.errors import InputError
 from . import report as rp
 
 
-class ScenarioReducedDrive:
-    """The scenario's V/f drive with the reduced motor and the table's load (the interface of
-    ``mpc.ReducedDrive``: ``reset``, ``advance``, ``set_liner_state``)."""
+def scenario_reduced_drive(scenario, case, plant, liner_state: float = 0.0):
+    """:class:`mpc.ReducedDrive` with the scenario's own motor and drive train
+    (:func:`twin.drive_transient.build_drive`), loaded with the table's exact spline."""
+    import mpc
+    from mpc.plant import sx_interpolant
 
-    def __init__(self, scenario, case, plant, liner_state: float = 0.0):
-        import casadi as ca
+    from .drive_transient import build_drive
 
-        from mpc.plant import sx_interpolant
-
-        from .drive_transient import build_drive
-
-        wc = plant.critical_speed_rad_s
-        w_sym = ca.SX.sym("w")
-        # refine 3: a cubic B-spline needs >= 4 samples per axis (tables may have 2 or 3 nodes on one)
-        fP = sx_interpolant(plant.table, "net_power_W", refine=3)
-        self.system, self.parts = build_drive(scenario, case, "reduced", power=lambda speed, J: fP(speed / wc, J, w_sym))
-        self.liner_state = float(liner_state)
-        x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
-        rhs = self.system.updfcn(0.0, x, u, self.system.params)
-        y = self.system.outfcn(0.0, x, u, self.system.params)
-        p = ca.vertcat(u, w_sym)
-        self._rhs = ca.Function("drive_rhs", [x, p], [rhs])
-        self._out = ca.Function("drive_out", [x, p], [y])
-        self._ode = {"x": x, "p": p, "ode": rhs}
-        self._integrators = {}
-        self.outputs = self.system.outputs
-        self.x = None
-
-    def _integrator(self, dt):
-        import casadi as ca
-
-        key = round(float(dt), 9)
-        if key not in self._integrators:
-            self._integrators[key] = ca.integrator("drive_int", "cvodes", self._ode, 0.0, float(dt),
-                                                   {"abstol": 1e-8, "reltol": 1e-8, "max_num_steps": 100000})
-        return self._integrators[key]
-
-    def set_liner_state(self, w: float):
-        self.liner_state = float(w)
-
-    def reset(self, speed_rad_s: float, filling_fraction: float):
-        from scipy.optimize import fsolve
-
-        m, d = self.system.params.motor, self.system.params.drivetrain
-        w_set = m.pole_pairs * d.gear_ratio * speed_rad_s
-        p = [speed_rad_s, filling_fraction, self.liner_state]
-        f = lambda z: np.asarray(self._rhs([z[0], w_set, z[1]], p)).ravel()[[0, 2]]
-        z = fsolve(f, [speed_rad_s * d.gear_ratio, m.rated_slip * m.rated_omega_e * 0.3], xtol=1e-12)
-        self.x = np.array([z[0], w_set, z[1]])
-        return self._report(p)
-
-    def _report(self, p):
-        y = np.asarray(self._out(self.x, p)).ravel()
-        o = dict(zip(self.outputs, y.tolist()))
-        return {"speed_rad_s": o["mill_speed_rad_s"], "stator_current_A": o["stator_current_A"],
-                "electrical_power_W": o["electrical_power_W"], "motor_torque_N_m": o["electromagnetic_torque_N_m"],
-                "mill_power_W": o["mill_power_W"]}
-
-    def advance(self, speed_setpoint_rad_s: float, filling_fraction: float, dt_s: float) -> dict:
-        p = [speed_setpoint_rad_s, filling_fraction, self.liner_state]
-        self.x = np.asarray(self._integrator(dt_s)(x0=self.x, p=p)["xf"]).ravel()
-        return self._report(p)
+    # refine 3: a cubic B-spline needs >= 4 samples per axis (tables may have 2 or 3 nodes on one)
+    fP = sx_interpolant(plant.table, "net_power_W", refine=3)
+    return mpc.ReducedDrive(plant, liner_state,
+                            build_system=lambda power: build_drive(scenario, case, "reduced", power=power)[0],
+                            power=fP, slip_guess_fraction=0.3)
 
 
 def _steps(points, default):
@@ -226,7 +176,7 @@ def build(sc, case, t, out):
             path = export_fmu(out / "drive.fmu")
         drive = mpc.FmuDrive(path, fidelity=0, substep_s=d.fmu_substep_s, liner_state=w0)
     else:
-        drive = ScenarioReducedDrive(sc, case, plant, w0)
+        drive = scenario_reduced_drive(sc, case, plant, w0)
     sub = sc.horizon.drive_time_step_s or min(10.0, Ts)
     sim = mpc.MillSimulator(plant, drive, speed_rad_s=s0 * wc, filling_fraction=J0, hardness=H0, liner_state=w0,
                             substep_s=sub)
