@@ -67,7 +67,7 @@ class _Table:
 
     def sub(self, key, default=_REQUIRED):
         v = self.get(key, "table", default)
-        return None if v is None else _Table(v, self.name(key))
+        return None if v is None else type(self)(v, self.name(key))
 
     def finish(self):
         extra = sorted(set(self.data) - self.used)

@@ -16,6 +16,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dem.case import _REQUIRED, _Table
 from dem.errors import InputError
 
 KINDS = ("operator_advisory", "closed_loop", "drive_transient", "maintenance_planning")
@@ -30,55 +31,13 @@ _TABLES = {
                              "store", "outputs"},
 }
 _TOP_KEYS = {"kind", "name", "description", "source"}
-_REQUIRED = object()
 
 
-class _T:
-    """A TOML table being read: typed getters naming the field, and unknown keys reported."""
-
-    def __init__(self, data, path):
-        if not isinstance(data, dict):
-            raise InputError(path, data, "must be a table")
-        self.data, self.path, self.used = data, path, set()
-
-    def name(self, key):
-        return f"{self.path}.{key}" if self.path else key
-
-    def has(self, key):
-        return key in self.data
-
-    def get(self, key, kind, default=_REQUIRED, check=None, allowed=""):
-        self.used.add(key)
-        if key not in self.data:
-            if default is _REQUIRED:
-                raise InputError(self.name(key), None, f"is required ({allowed or kind})")
-            return default
-        v = self.data[key]
-        ok = {"float": isinstance(v, (int, float)) and not isinstance(v, bool),
-              "int": isinstance(v, int) and not isinstance(v, bool),
-              "bool": isinstance(v, bool), "str": isinstance(v, str),
-              "table": isinstance(v, dict), "list": isinstance(v, list)}[kind]
-        if not ok:
-            raise InputError(self.name(key), v, f"must be of type {kind}" + (f" ({allowed})" if allowed else ""))
-        if kind == "float":
-            v = float(v)
-            if not math.isfinite(v):
-                raise InputError(self.name(key), v, "must be finite")
-        if check is not None and not check(v):
-            raise InputError(self.name(key), v, allowed)
-        return v
+class _T(_Table):
+    """A TOML table being read (dem.case's typed getters that name the field), plus a choice getter."""
 
     def choice(self, key, options, default=_REQUIRED):
         return self.get(key, "str", default, check=lambda s: s in options, allowed=f"must be one of {list(options)}")
-
-    def sub(self, key, default=_REQUIRED):
-        v = self.get(key, "table", default)
-        return None if v is None else _T(v, self.name(key))
-
-    def finish(self):
-        extra = sorted(set(self.data) - self.used)
-        if extra:
-            raise InputError(self.name(extra[0]), self.data[extra[0]], "unknown key")
 
 
 def _pos(v):
