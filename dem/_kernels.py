@@ -73,6 +73,26 @@ def _min_image(dz, length, half):
     return dz
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _drift(i, dt, pos, vel, zimage, pos_ref, length, half):
+    """Move particle i by dt at its velocity, wrap z into the periodic slice [0, L) (counting images in
+    ``zimage``), and return its squared displacement [m^2] since the last neighbour build."""
+    pos[i, 0] += dt * vel[i, 0]
+    pos[i, 1] += dt * vel[i, 1]
+    z = pos[i, 2] + dt * vel[i, 2]
+    if z < 0.0 or z >= length:
+        k = math.floor(z / length)
+        z = z - length * k
+        if z >= length:
+            z = 0.0
+        zimage[i] += int(k)
+    pos[i, 2] = z
+    dx = pos[i, 0] - pos_ref[i, 0]
+    dy = pos[i, 1] - pos_ref[i, 1]
+    dz = _min_image(z - pos_ref[i, 2], length, half)
+    return dx * dx + dy * dy + dz * dz
+
+
 @njit(cache=True, error_model="numpy")
 def wrap_z(pos, length, zimage):
     """Wrap z into [0, L); ``zimage`` counts the periodic images crossed (for axial mixing)."""
@@ -778,20 +798,7 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
             omg[i, 1] += b * ty
             omg[i, 2] += b * tz
             if drift_dt != 0.0:
-                pos[i, 0] += drift_dt * vel[i, 0]
-                pos[i, 1] += drift_dt * vel[i, 1]
-                z = pos[i, 2] + drift_dt * vel[i, 2]
-                if z < 0.0 or z >= length:
-                    kz = math.floor(z / length)
-                    z = z - length * kz
-                    if z >= length:
-                        z = 0.0
-                    zimage[i] += int(kz)
-                pos[i, 2] = z
-                ddx = pos[i, 0] - pos_ref[i, 0]
-                ddy = pos[i, 1] - pos_ref[i, 1]
-                ddz = _min_image(z - pos_ref[i, 2], length, half)
-                disp_buf[i] = ddx * ddx + ddy * ddy + ddz * ddz
+                disp_buf[i] = _drift(i, drift_dt, pos, vel, zimage, pos_ref, length, half)
         coord[i] = cc
         free_steps[i] = 0 if cc > 0 else free_steps[i] + 1
     diag[:] = 0.0
@@ -848,20 +855,7 @@ def kick_drift(pos, vel, omg, force, torque, inv_mass, inv_inertia, half_dt, dt,
         omg[i, 0] += b * torque[i, 0]
         omg[i, 1] += b * torque[i, 1]
         omg[i, 2] += b * torque[i, 2]
-        pos[i, 0] += dt * vel[i, 0]
-        pos[i, 1] += dt * vel[i, 1]
-        z = pos[i, 2] + dt * vel[i, 2]
-        if z < 0.0 or z >= length:
-            k = math.floor(z / length)
-            z = z - length * k
-            if z >= length:
-                z = 0.0
-            zimage[i] += int(k)
-        pos[i, 2] = z
-        dx = pos[i, 0] - pos_ref[i, 0]
-        dy = pos[i, 1] - pos_ref[i, 1]
-        dz = _min_image(z - pos_ref[i, 2], length, half)
-        disp2[i] = dx * dx + dy * dy + dz * dz
+        disp2[i] = _drift(i, dt, pos, vel, zimage, pos_ref, length, half)
     m = 0.0
     for i in range(n):
         if disp2[i] > m:
