@@ -336,9 +336,11 @@ class SurrogateTable:
         pts, shape = self._points(coords, extrapolation)
         if name not in self.values:
             raise InputError("output", name, f"is not in the table ({', '.join(self.outputs)})")
-        err = self.errors.get(name, np.zeros(self.shape))
-        f = RegularGridInterpolator(tuple(self.axes.values()), err, method="linear")
-        return f(pts).reshape(shape)
+        key = (name, "error")
+        if key not in self._splines:
+            err = self.errors.get(name, np.zeros(self.shape))
+            self._splines[key] = RegularGridInterpolator(tuple(self.axes.values()), err, method="linear")
+        return self._splines[key](pts).reshape(shape)
 
     def casadi(self, name, method: str | None = None):
         """casadi.Function ``name(axis_1, ..., axis_d) -> value``: the same B-spline as :meth:`evaluate`,

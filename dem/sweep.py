@@ -97,6 +97,12 @@ def _base_case(case_path: Path, overrides: dict) -> MillCase:
     return MillCase.from_dict(data, base_dir=Path(case_path).parent, case_path=str(case_path))
 
 
+def grid_points(axes: dict) -> list[tuple]:
+    """Every node of the tensor grid ``axes`` as a tuple of floats, in C (last axis fastest) order."""
+    mesh = np.meshgrid(*axes.values(), indexing="ij")
+    return [tuple(float(v) for v in p) for p in np.array(mesh).reshape(len(axes), -1).T]
+
+
 def _charge_fillings(case: MillCase) -> list[float]:
     """Bulk filling fraction of each charge class (given, or from its count)."""
     R, Ls = case.radius_m, case.slice_length_m
@@ -138,10 +144,12 @@ class SweepSpec:
             if len(x) < 2 or not np.all(np.diff(x) > 0):
                 raise InputError(f"axes.{k}", x.tolist(), "must be at least two strictly increasing values")
             self.axes[k] = x
-        self.axes["liner_state"] = np.array([self._profile_key(v) if self._profile_key(v) is not None else v
-                                             for v in self.axes["liner_state"]])
-        self.holdout = [(float(p[0]), float(p[1]), float(self._profile_key(p[2]) if self._profile_key(p[2]) is not None
-                                                           else p[2])) for p in self.holdout]
+        def snap(w):                             # to the nearest campaign state, when there is one
+            k = self._profile_key(w)
+            return float(w) if k is None else k
+
+        self.axes["liner_state"] = np.array([snap(v) for v in self.axes["liner_state"]])
+        self.holdout = [(float(p[0]), float(p[1]), snap(p[2])) for p in self.holdout]
         if not np.all(np.diff(self.axes["liner_state"]) > 0):
             raise InputError("axes.liner_state", self.axes["liner_state"].tolist(),
                              "two nodes map to the same campaign state")
@@ -200,7 +208,7 @@ class SweepSpec:
         return case.with_speed(fraction_critical=float(s))
 
     def grid_points(self) -> list[tuple]:
-        return [tuple(float(v) for v in p) for p in np.array(np.meshgrid(*self.axes.values(), indexing="ij")).reshape(3, -1).T]
+        return grid_points(self.axes)
 
     def hash(self) -> str:
         d = {"name": self.name, "base": self.base_case.hash(), "slice": self.slice_length_m,
@@ -474,7 +482,7 @@ def run_points(spec: SweepSpec, points, checkpoint: Checkpoint, *, workers: int 
 def table_from_records(spec: SweepSpec, records: dict, axes: dict | None = None, wall_s: float | None = None) -> SurrogateTable:
     """Assemble the grid's records into a SurrogateTable (outputs common to every point)."""
     axes = axes or spec.axes
-    grid = [tuple(float(v) for v in p) for p in np.array(np.meshgrid(*axes.values(), indexing="ij")).reshape(3, -1).T]
+    grid = grid_points(axes)
     shape = tuple(len(x) for x in axes.values())
     recs = [records[p] for p in grid]
     names = [k for k in recs[0]["values"] if all(k in r["values"] for r in recs)]
@@ -549,7 +557,7 @@ def refine(spec: SweepSpec, checkpoint_dir, output: str, tolerance: float, *, ma
     history = []
     round_ = 0
     while True:
-        grid = [tuple(float(v) for v in p) for p in np.array(np.meshgrid(*axes.values(), indexing="ij")).reshape(3, -1).T]
+        grid = grid_points(axes)
         recs = run_points(spec, grid, ck, workers=workers, scheduler=scheduler, evaluator=evaluator, progress=progress)
         table = table_from_records(spec, recs, axes)
         probes = []

@@ -110,7 +110,9 @@ def test_casadi_gradient_matches_finite_differences():
 
 
 def test_two_node_axes_are_linear():
-    """With two nodes on an axis the spline is linear along it (both methods)."""
+    """With two nodes on an axis the spline is linear along it (both methods). The cubic reproduces the
+    quadratic-in-speed data exactly (1e-12, rounding); PCHIP's harmonic-mean slopes of s^2 on a 0.1 grid
+    differ from 2 s by O(h^2), an interpolation error of order h^3 / 4 ~ 3e-4, hence 1e-3."""
     axes = {"speed_fraction_critical": np.linspace(0.5, 0.9, 5), "filling_fraction": np.array([0.2, 0.4]),
             "liner_state": np.array([0.0, 0.5])}
     for method in ("cubic", "pchip"):
