@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._errors import InputError
+from ._errors import InputError, SimulationError
 from ._math import ns, unpack
 from .drivetrain import DriveTrain, MillLoad, mechanical_rhs
 from .motor import (SQRT2, SQRT3, InductionMotorParams, currents, electrical_rhs, electromagnetic_torque,
@@ -274,8 +274,14 @@ def equilibrium(system: IOSystem, u) -> np.ndarray:
         w_set = m.pole_pairs * d.gear_ratio * w_mill
         T_guess = float(P.load.torque_N_m(w_mill, u[1])) / (d.gear_ratio * d.gear_efficiency)
         s_guess = m.rated_slip * m.rated_omega_e * T_guess / m.rated_torque_N_m
-        xr = fsolve(lambda z: red.updfcn(0.0, np.array([z[0], w_set, z[1]]), u, red.params)[[0, 2]],
-                    [w_mill * d.gear_ratio, s_guess], xtol=1e-13)
+        f_red = lambda z: red.updfcn(0.0, np.array([z[0], w_set, z[1]]), u, red.params)[[0, 2]]
+        z0 = [w_mill * d.gear_ratio, s_guess]
+        xr, info, ier, _ = fsolve(f_red, z0, xtol=1e-13, full_output=True)
+        # xtol 1e-13 is often below what the residual's rounding allows (small motors): accept the point
+        # when the residual fell by 1e-9 of its start, refuse it otherwise
+        r0, r = float(np.max(np.abs(f_red(z0)))), float(np.max(np.abs(info["fvec"])))
+        if ier != 1 and not r <= 1e-9 * max(r0, 1e-300):
+            raise SimulationError(f"drive equilibrium at {w_mill:g} rad/s not found: residual {r:.3g} (start {r0:.3g})")
         x_red = np.array([xr[0], w_set, xr[1]])
         if system.name == "vf_reduced":
             return x_red

@@ -172,7 +172,7 @@ class HardLimitFilter:
         """(setpoint, moved, infeasible): the feasible setpoint nearest ``u``."""
         a, b = self.window(u_prev)
         u_c = float(min(max(u, a), b)) if math.isfinite(u) else float(min(max(u_prev, a), b))
-        moved = u_c != u
+        moved = not abs(u_c - u) <= 1e-9 * max(1.0, abs(u))     # below the solver's tolerance is not a move
         if np.all(self.ratios(u_c, J, H, w) <= 1.0):
             return u_c, moved, False
         grid = np.linspace(a, b, self.n_grid)

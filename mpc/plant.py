@@ -101,26 +101,31 @@ class DriveLimits:
         _pos("no_load_current_A", self.no_load_current_A, hi=self.rated_current_A)
 
     @classmethod
-    def from_drive(cls, system=None, **overrides) -> "DriveLimits":
+    def from_drive(cls, system=None, operating_point=None, **overrides) -> "DriveLimits":
         """Limits from a drive_models drive (default the seed-003 V/f drive): nameplate torque, current
         and power, gear, magnetizing current ``I_0 = V_ph / (w_e L_s)`` of the fitted motor, and the
-        efficiency mill power / electrical power of the drive's equilibrium at 75 % of critical speed."""
-        from drive_models.drive import seed003_vf_drive
+        efficiency mill power / electrical power of the drive's equilibrium at ``operating_point`` =
+        (mill speed [rad/s], filling [-]) (default: 75 % of the seed-003 mill's critical speed at 40 %
+        filling) unless ``motor_efficiency`` is among the overrides."""
+        from drive_models.drive import equilibrium, seed003_vf_drive
         from drive_models.motor import rated_operating_point
-
-        from drive_models.drive import equilibrium
 
         system = seed003_vf_drive("reduced") if system is None else system
         m, d = system.params.motor, system.params.drivetrain
         op = rated_operating_point(m)
-        # drive efficiency at a typical operating point (75 % of the mill's critical speed at the drive's own
-        # load): the motor's part-load efficiency, not the nameplate's, sets the power the EKF reads
-        from dem.empirical import critical_speed_rad_s
-        from drive_models.drivetrain import SEED003_MILL
+        if "motor_efficiency" in overrides:
+            eta_m = overrides["motor_efficiency"]
+        else:
+            # the motor's part-load efficiency at a typical operating point, not the nameplate's, sets the
+            # power the EKF reads
+            if operating_point is None:
+                from dem.empirical import critical_speed_rad_s
+                from drive_models.drivetrain import SEED003_MILL
 
-        u_op = [0.75 * float(critical_speed_rad_s(SEED003_MILL.inside_diameter_m(0.0))), 0.40]
-        y_op = dict(zip(system.outputs, system.output(0.0, equilibrium(system, u_op), u_op)))
-        eta_m = y_op["mill_power_W"] / y_op["electrical_power_W"] / d.gear_efficiency
+                operating_point = (0.75 * float(critical_speed_rad_s(SEED003_MILL.inside_diameter_m(0.0))), 0.40)
+            u_op = [float(operating_point[0]), float(operating_point[1])]
+            y_op = dict(zip(system.outputs, system.output(0.0, equilibrium(system, u_op), u_op)))
+            eta_m = y_op["mill_power_W"] / y_op["electrical_power_W"] / d.gear_efficiency
         I0 = m.rated_voltage_V / math.sqrt(3.0) / (m.rated_omega_e * m.Ls)
         kw = dict(max_motor_torque_N_m=m.rated_torque_N_m, max_stator_current_A=m.rated_current_A,
                   max_electrical_power_W=op["input_power_W"], gear_ratio=d.gear_ratio,
@@ -212,18 +217,26 @@ class EconomicSettings:
         _pos("filling_penalty_per_h", self.filling_penalty_per_h, closed=True, unit="currency/h")
 
 
-def sx_interpolant(table, name: str, refine: int = 1):
+def sx_interpolant(table, name: str, refine: int = 1, beyond: str = "clamp"):
     """An SX-compatible cubic B-spline interpolant of ``table``'s output ``name`` (casadi.Function
-    ``(s, J, w) -> value``, inputs clamped into the axis box like ``table.casadi``).
+    ``(s, J, w) -> value``).
 
     ``table.casadi`` is an MX B-spline node, which SX expressions (fast NLPs, C code generation) cannot
     call; this samples the table's own spline (:meth:`evaluate`) on its nodes (or a grid ``refine`` times
     finer) and interpolates the samples with CasADi's SX-capable ``interpolant("bspline")``, which is the
     same not-a-knot cubic tensor spline as the table's default ``method="cubic"``: the two agree to
     rounding everywhere (tests/mpc check 1e-9 relative). For a ``pchip`` table use ``refine`` >= 2.
+
+    ``beyond`` says what happens outside the axis box: ``"clamp"`` (inputs clamped into the box, like
+    ``table.casadi``) or ``"linear"``: the first-order Taylor extension from the nearest box point,
+    ``f(c) + grad f(c) . (x - c)`` with ``c`` the clamped input. The linear extension keeps the gradient
+    continuous at the box edge, which an NLP needs when a bound (the speed band) sits on an axis end: with
+    the clamp the gradient jumps there and IPOPT cycles around the kink instead of converging.
     """
     import casadi as ca
 
+    if beyond not in ("clamp", "linear"):
+        raise InputError("beyond", beyond, "must be 'clamp' or 'linear'")
     grids = []
     for k in ("speed_fraction_critical", "filling_fraction", "liner_state"):
         g = np.asarray(table.axes[k], float)
@@ -234,22 +247,29 @@ def sx_interpolant(table, name: str, refine: int = 1):
     f = ca.interpolant(f"{name}_sx", "bspline", [g.tolist() for g in grids], vals.ravel(order="F").tolist())
     x = [ca.SX.sym(k) for k in ("s", "J", "w")]
     clamped = ca.vertcat(*[ca.fmin(ca.fmax(xi, float(g[0])), float(g[-1])) for xi, g in zip(x, grids)])
-    return ca.Function(name, x, [f(clamped)], ["speed_fraction_critical", "filling_fraction", "liner_state"], [name])
+    val = f(clamped)
+    if beyond == "linear":
+        c = ca.SX.sym("c", 3)
+        df = ca.Function(f"{name}_grad", [c], [ca.jacobian(f(c), c)])
+        val = val + ca.mtimes(df(clamped), ca.vertcat(*x) - clamped)
+    return ca.Function(name, x, [val], ["speed_fraction_critical", "filling_fraction", "liner_state"], [name])
 
 
 POLY_DEGREES = (8, 6, 3)
 """Chebyshev degrees in (speed, filling, liner state) of the controller's polynomial model."""
 
 
-def poly_surrogate(table, name: str, degrees=POLY_DEGREES, speed_box=(0.55, 0.95), n_fit=(41, 35, 11)):
+def poly_surrogate(table, name: str, degrees=POLY_DEGREES, speed_box=None, n_fit=(41, 35, 11)):
     """A tensor Chebyshev polynomial least-squares fit of ``table``'s output ``name``, as an SX function.
 
     The NLP evaluates its model (and first and second derivatives) hundreds of times per step; CasADi's
     B-spline nodes cost tens of microseconds per derivative evaluation there, a polynomial of a few hundred
     terms a fraction of a microsecond. The fit is made to the table's own spline (:meth:`evaluate`) on
-    ``n_fit`` points over ``speed_box`` x the filling axis x the liner axis (inputs clamped into that box);
-    its max and rms errors relative to the largest value are returned (``fit_error``) and reported by
-    :attr:`MillPlant.fit_errors` (about 0.3 % max, 0.02 % rms on the analytic seed-003 table).
+    ``n_fit`` points over ``speed_box`` (default the table's speed axis; :class:`MillPlant` passes its speed
+    band widened by 0.05) x the filling axis x the liner axis; its max and rms errors relative to the
+    largest value are returned (``fit_error``) and reported by :attr:`MillPlant.fit_errors` (about 0.3 %
+    max, 0.02 % rms on the analytic seed-003 table). Outside the box each axis's basis is extended
+    linearly from the box edge (:func:`_cheb_basis`), so the model and its gradient stay continuous there.
 
     Returns
     -------
@@ -258,7 +278,9 @@ def poly_surrogate(table, name: str, degrees=POLY_DEGREES, speed_box=(0.55, 0.95
     import casadi as ca
     from numpy.polynomial import chebyshev as C
 
-    boxes = [tuple(speed_box), (float(table.axes["filling_fraction"][0]), float(table.axes["filling_fraction"][-1])),
+    ax_s = table.axes["speed_fraction_critical"]
+    speed_box = (float(ax_s[0]), float(ax_s[-1])) if speed_box is None else tuple(map(float, speed_box))
+    boxes = [speed_box, (float(table.axes["filling_fraction"][0]), float(table.axes["filling_fraction"][-1])),
              (float(table.axes["liner_state"][0]), float(table.axes["liner_state"][-1]))]
     grids = [np.linspace(a, b, n) for (a, b), n in zip(boxes, n_fit)]
     S, J, W = np.meshgrid(*grids, indexing="ij")
@@ -275,14 +297,7 @@ def poly_surrogate(table, name: str, degrees=POLY_DEGREES, speed_box=(0.55, 0.95
     vmax = float(np.max(np.abs(V))) or 1.0
     fit = {"max_rel": float(np.max(np.abs(err)) / vmax), "rms_rel": float(np.sqrt(np.mean(err**2)) / vmax)}
     x = [ca.SX.sym(k) for k in ("s", "J", "w")]
-
-    def cheb(t, n):
-        T = [ca.SX(1.0), t]
-        while len(T) < n + 1:
-            T.append(2.0 * t * T[-1] - T[-2])
-        return ca.vertcat(*T[: n + 1])
-
-    Ts = [cheb(scaled(ca.fmin(ca.fmax(xi, b[0]), b[1]), b), d) for xi, b, d in zip(x, boxes, degrees)]
+    Ts = [_cheb_basis(xi, b, d) for xi, b, d in zip(x, boxes, degrees)]
     val = 0
     for k in range(degrees[2] + 1):
         val = val + Ts[2][k] * ca.mtimes(ca.mtimes(Ts[0].T, ca.DM(coef[:, :, k])), Ts[1])
@@ -291,19 +306,20 @@ def poly_surrogate(table, name: str, degrees=POLY_DEGREES, speed_box=(0.55, 0.95
     return f, fit
 
 
-def _cheb_basis(t, n):
+def _cheb_basis(x, box, n):
+    """Chebyshev polynomials T_0..T_n of ``x`` scaled from ``box`` to [-1, 1], extended linearly outside:
+    ``T_k(c) + T_k'(c) (t - c)`` with ``c`` the scaled input clamped to [-1, 1] (``T_k' = k U_{k-1}``, by the
+    recurrence ``T'_{k+1} = 2 T_k + 2 t T'_k - T'_{k-1}``). Inside the box this is the plain basis; at the edge
+    value and slope are continuous, so a bound placed on the box edge adds no kink to an NLP."""
     import casadi as ca
 
-    T = [1.0 + 0.0 * t, t]
+    t = (2.0 * x - (box[0] + box[1])) / (box[1] - box[0])
+    c = ca.fmin(ca.fmax(t, -1.0), 1.0)
+    T, dT = [1.0 + 0.0 * c, c], [0.0 * c, 1.0 + 0.0 * c]
     while len(T) < n + 1:
-        T.append(2.0 * t * T[-1] - T[-2])
-    return ca.vertcat(*T[: n + 1])
-
-
-def _scaled(x, box):
-    import casadi as ca
-
-    return (2.0 * ca.fmin(ca.fmax(x, box[0]), box[1]) - (box[0] + box[1])) / (box[1] - box[0])
+        T.append(2.0 * c * T[-1] - T[-2])
+        dT.append(2.0 * T[-2] + 2.0 * c * dT[-1] - dT[-2])
+    return ca.vertcat(*[Tk + dTk * (t - c) for Tk, dTk in zip(T[: n + 1], dT[: n + 1])])
 
 
 @dataclass
@@ -369,15 +385,17 @@ class MillPlant:
         self.fixed_mass_kg = float(meta.get("mill_empty_mass_kg", 0.0)) + float(meta["liner_mass_new_kg"]) + balls
         self.fit_errors = {}
         if self.model == "poly":
+            box = (max(self.speed_axis[0], lim.speed_min_fraction_critical - 0.05),
+                   min(self.speed_axis[1], lim.speed_max_fraction_critical + 0.05))
             (self._fP, eP), (self._fU, eU), (self._fW, eW) = (
-                poly_surrogate(t, n) for n in ("net_power_W", self.useful_output, "wear_volume_rate_m3_s"))
+                poly_surrogate(t, n, speed_box=box) for n in ("net_power_W", self.useful_output, "wear_volume_rate_m3_s"))
             self._poly = (eP, eU, eW)
             self.fit_errors = {n: {k: e[k] for k in ("max_rel", "rms_rel")}
                                for n, e in zip(("net_power_W", self.useful_output, "wear_volume_rate_m3_s"), self._poly)}
         elif self.model == "spline":
-            self._fP = sx_interpolant(t, "net_power_W")
-            self._fU = sx_interpolant(t, self.useful_output)
-            self._fW = sx_interpolant(t, "wear_volume_rate_m3_s")
+            self._fP = sx_interpolant(t, "net_power_W", beyond="linear")
+            self._fU = sx_interpolant(t, self.useful_output, beyond="linear")
+            self._fW = sx_interpolant(t, "wear_volume_rate_m3_s", beyond="linear")
         else:
             raise InputError("model", self.model, "must be 'poly' or 'spline'")
         SX = ca.SX
@@ -402,7 +420,7 @@ class MillPlant:
             return ("spline", w)
         mats = []
         for e in self._poly:
-            Tw = _cheb_basis(_scaled(w, e["boxes"][2]), e["degrees"][2])
+            Tw = _cheb_basis(w, e["boxes"][2], e["degrees"][2])
             C = e["coef"]
             mats.append(sum(Tw[k] * ca.DM(C[:, :, k]) for k in range(C.shape[2])))
         return ("poly", w, mats, self._poly[0]["boxes"], self._poly[0]["degrees"])
@@ -415,8 +433,8 @@ class MillPlant:
         if ctx[0] == "spline":
             return [fns[i](s, J, ctx[1]) for i in which]
         _, w, mats, boxes, deg = ctx
-        Ts = _cheb_basis(_scaled(s, boxes[0]), deg[0])
-        TJ = _cheb_basis(_scaled(J, boxes[1]), deg[1])
+        Ts = _cheb_basis(s, boxes[0], deg[0])
+        TJ = _cheb_basis(J, boxes[1], deg[1])
         return [ca.mtimes(ca.mtimes(Ts.T, mats[i]), TJ) for i in which]
 
     def ore_mass_kg(self, J):

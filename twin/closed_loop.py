@@ -129,18 +129,10 @@ def build(sc, case, t, out):
             "net_power_W", speed / wc, J, w0, extrapolation="clamp")))
     lim_kw = {"speed_min_fraction_critical": lo, "speed_max_fraction_critical": hi,
               "drive_time_constant_s": d.drive_time_constant_s}
-    if d.model != "fmu":
-        # the motor's efficiency at this mill's operating point (mill power / electrical power / gear):
-        # mpc.DriveLimits.from_drive evaluates it at the seed-003 mill's speed, so it is given here
-        from drive_models.drive import equilibrium
-
-        u_op = [s0 * wc, J0]
-        y_op = dict(zip(system.outputs, system.output(0.0, equilibrium(system, u_op), u_op)))
-        lim_kw["motor_efficiency"] = float(y_op["mill_power_W"] / y_op["electrical_power_W"]
-                                           / system.params.drivetrain.gear_efficiency)
     if d.process_ramp_rad_s2 is not None:
         lim_kw["ramp_rate_rad_s2"] = d.process_ramp_rad_s2
-    limits = mpc.DriveLimits.from_drive(system, **lim_kw)
+    # the motor's efficiency at this mill's operating point (mill power / electrical power / gear)
+    limits = mpc.DriveLimits.from_drive(system, operating_point=(s0 * wc, J0), **lim_kw)
     ore = mpc.OreSettings(specific_energy_kWh_t=sc.ore.specific_energy_kWh_t, **sc.ore.charge)
     econ = mpc.EconomicSettings(energy_price_per_MWh=1000.0 * sc.economics.energy_price_per_kWh,
                                 relining_cost=sc.economics.reline_cost, **sc.controller.economics)

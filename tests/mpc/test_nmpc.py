@@ -161,3 +161,4 @@ def test_sqp_and_ipopt_agree(plant):
     u_i = NMPC(plant, NMPCSettings(horizon=20, solver="ipopt", tol=1e-8)).make_step(st)
     u_s = NMPC(plant, NMPCSettings(horizon=20, solver="sqp", tol=1e-8)).make_step(st)
     assert u_s == pytest.approx(u_i, abs=1e-5 * wc)
+

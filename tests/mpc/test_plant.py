@@ -78,3 +78,27 @@ def test_bad_settings_raise_input_error(table):
         NMPCSettings(solver="snopt")
     with pytest.raises(InputError):
         MillPlant(table, DriveLimits(speed_min_fraction_critical=0.4))   # outside the table's speed axis
+
+
+@pytest.mark.parametrize("model", ["poly", "spline"])
+def test_model_continues_along_its_tangent_beyond_the_fit_box(table, model):
+    # A speed bound on the edge of the model's box must not put a kink into the NLP (IPOPT then cycles at a
+    # solution on the bound): beyond the box the model is its first-order Taylor extension from the edge,
+    # so value and gradient are continuous there. The edge is 0.55 for the polynomial (band 0.60 - 0.05)
+    # and the table's axis end 0.50 for the spline.
+    import casadi as ca
+
+    pl = MillPlant(table, model=model)
+    edge = pl._poly[0]["boxes"][0][0] if model == "poly" else float(table.axes["speed_fraction_critical"][0])
+    s = ca.SX.sym("s")
+    f = ca.Function("f", [s], [pl._fP(s, 0.38, 0.2)])
+    g = ca.Function("g", [s], [ca.jacobian(pl._fP(s, 0.38, 0.2), s)])
+    f_e, g_e = float(f(edge)), float(g(edge + 1e-9))
+    assert abs(g_e) > 1e5                                     # power rises with speed: a real slope, W per unit s
+    # one-sided AD slopes 1e-9 either side of the edge agree to the second-derivative term (f'' 2e-9 ~ 1e-8 rel)
+    assert float(g(edge - 1e-9)) == pytest.approx(g_e, rel=1e-6)
+    # and 0.03 beyond it the model is the tangent line, to rounding
+    assert float(f(edge - 0.03)) == pytest.approx(f_e - 0.03 * g_e, rel=1e-9)
+    # inside the box it is the plain model: the spline equals the table there
+    if model == "spline":
+        assert float(f(0.7)) == pytest.approx(float(table.evaluate("net_power_W", 0.7, 0.38, 0.2)), rel=1e-9)

@@ -97,6 +97,11 @@ def test_shipped_scenario_runs_and_writes_its_files(name, shipped_runs):
             built[0] = BASELINE_NAMES[ctl]
     assert summary["models"]["built"] == built
     assert summary["models"]["skipped"] == skipped
+    if kind == "closed_loop" and summary["results"]["controller"] == "nmpc":
+        # the NMPC solves every step on the shipped tables (the lab table's speed axis starts on the band's
+        # lower end: a clamped model there made IPOPT hit max_iter at every step, mpc.plant._cheb_basis)
+        k = summary["results"]["kpis"]
+        assert k["primary_solver_failures"] == 0 and k["fallbacks"] == 0, k
 
 
 def test_maintenance_plan_physics(shipped_runs):
