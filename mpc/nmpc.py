@@ -38,6 +38,17 @@ SOLVERS = ("ipopt", "sqp")
 QP_SOLVERS = ("qpoases", "osqp", "qrqp")
 
 
+def codegen_cache_dir():
+    """Where compiled NLPs are kept: ``$MILLTWIN_CACHE/nmpc`` (default ``~/.cache/milltwin/nmpc``)."""
+    import os
+    from pathlib import Path
+
+    root = os.environ.get("MILLTWIN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "milltwin")
+    d = Path(root) / "nmpc"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
 @dataclass(frozen=True)
 class NMPCSettings:
     """Settings of :class:`NMPC`.
@@ -49,7 +60,8 @@ class NMPCSettings:
     sample_time_s           s      sample time dt
     solver                  -      "ipopt" (interior point) or "sqp" (CasADi sqpmethod + a QP solver)
     qp_solver               -      "qpoases", "osqp" or "qrqp" (for solver="sqp")
-    codegen                 -      compile the NLP's functions to C with gcc (CasADi JIT)
+    codegen                 -      compile the NLP's functions to C with gcc -O1, cached on disk
+                                   (:func:`codegen_cache_dir`; seconds the first time, then none)
     max_iter                -      iteration budget per step
     max_time_s              s      time budget per step (IPOPT max_cpu_time; for SQP checked afterwards:
                                    a solve over budget counts as failed and the fallback is used)
@@ -222,11 +234,6 @@ class NMPC:
         lim = pl.limits
         wc = pl.critical_speed_rad_s
         self.wc = wc
-        X = ca.SX.sym("X", 3, N + 1)     # (s, J, H)
-        U = ca.SX.sym("U", N)            # s setpoints
-        E = ca.SX.sym("E", N)            # filling slack, stages 1..N
-        P = ca.SX.sym("P", 6)            # s0, J0, H0, w, F, u_prev (s)
-        w, F, u_prev = P[3], P[4], P[5]
         c_E, c_w, v = pl.cost_rates()
         econ = pl.economics
         T_I = lim.rated_torque_N_m * math.sqrt((lim.max_stator_current_A**2 - lim.no_load_current_A**2)
@@ -238,32 +245,45 @@ class NMPC:
         idx = pl.OUTPUTS
         iP, iT, iG, iW = idx.index("power_W"), idx.index("motor_torque_N_m"), idx.index("throughput_kg_s"), \
             idx.index("wear_volume_rate_m3_s")
-        p_phys = ca.vertcat(w, F)
-        ctx = pl.context(w)
-        g_init = X[:, 0] - P[0:3]
-        g_dyn, g_ramp, g_out, g_soft = [], [], [], []
-        J_obj = 0
         rho = econ.filling_penalty_per_h / 3600.0 * dt
         r = econ.move_penalty_per_pct2
-        for k in range(N):
-            xk = ca.vertcat(X[0, k] * wc, X[1, k], X[2, k])
-            uk = U[k] * wc
-            xn = pl._step_expr(xk, uk, p_phys, dt, ctx)
-            g_dyn.append(ca.vertcat(X[0, k + 1] - xn[0] / wc, X[1, k + 1] - xn[1], X[2, k + 1] - xn[2]))
-            prev = u_prev if k == 0 else U[k - 1]
-            g_ramp.append(U[k] - prev)
-            y0 = pl._outputs_expr(X[1, k], X[2, k], uk, p_phys, ctx)
-            P1, T1 = pl._outputs_expr(X[1, k + 1], X[2, k + 1], uk, p_phys, ctx, only_power=True)
-            g_out.append(ca.vertcat(y0[iT] / T_lim, y0[iP] / P_lim, T1 / T_lim, P1 / P_lim))
-            g_soft.append(ca.vertcat(X[1, k + 1] - E[k], X[1, k + 1] + E[k]))
-            stage = dt * (c_E * y0[iP] + c_w * y0[iW] - v * y0[iG])
-            move = r * (100.0 * (U[k] - prev)) ** 2
-            soft = rho * (100.0 * E[k] + (100.0 * E[k]) ** 2)
-            J_obj = J_obj + stage + move + soft
-        J_obj = J_obj - v * pl.ore_mass_kg(X[1, N])      # ore still in the mill keeps its value
-        g = ca.vertcat(g_init, *g_dyn, *g_ramp, *g_out, *g_soft)
-        z = ca.vertcat(ca.vec(X), U, E)
-        nlp = {"x": z, "p": P, "f": J_obj * scale, "g": g}
+        # one stage k -> k + 1 as an SX function of (X_k, X_{k+1}, U_k, U_{k-1}, E_k, (w, F), context), the
+        # context being the surrogate's liner-state part (plant.context_vector), computed once per horizon
+        SX = ca.SX
+        xk, xk1, uk, prev, ek, pw = SX.sym("xk", 3), SX.sym("xk1", 3), SX.sym("uk"), SX.sym("u_prev"), \
+            SX.sym("ek"), SX.sym("p", 2)
+        cv = SX.sym("ctx", pl.context_vector(SX.sym("w")).shape[0])
+        ctx = pl.context_from_vector(cv)
+        xn = pl._step_expr(ca.vertcat(xk[0] * wc, xk[1], xk[2]), uk * wc, pw, dt, ctx)
+        y0 = pl._outputs_expr(xk[1], xk[2], uk * wc, pw, ctx)
+        P1, T1 = pl._outputs_expr(xk1[1], xk1[2], uk * wc, pw, ctx, only_power=True)
+        cost_k = (dt * (c_E * y0[iP] + c_w * y0[iW] - v * y0[iG]) + r * (100.0 * (uk - prev)) ** 2
+                  + rho * (100.0 * ek + (100.0 * ek) ** 2))
+        stage = ca.Function("nmpc_stage", [xk, xk1, uk, prev, ek, pw, cv],
+                            [ca.vertcat(xk1[0] - xn[0] / wc, xk1[1] - xn[1], xk1[2] - xn[2]), uk - prev,
+                             ca.vertcat(y0[iT] / T_lim, y0[iP] / P_lim, T1 / T_lim, P1 / P_lim),
+                             ca.vertcat(xk1[1] - ek, xk1[1] + ek), cost_k * scale])
+        # Without code generation the horizon is one SX graph (the stage inlined N times: the fastest to
+        # interpret). With code generation it is an MX graph mapping the stage over the horizon: CasADi then
+        # differentiates and generates C for one stage only (a few hundred kB instead of ~16 MB at N = 20,
+        # seconds of gcc instead of minutes), and the compiled map loop runs as fast as the inlined graph.
+        M = ca.MX if S.codegen else ca.SX
+        X = M.sym("X", 3, N + 1)     # (s, J, H)
+        U = M.sym("U", 1, N)         # s setpoints
+        E = M.sym("E", 1, N)         # filling slack, stages 1..N
+        P = M.sym("P", 6)            # s0, J0, H0, w, F, u_prev (s)
+        ctx_w = ca.Function("nmpc_context", [pw], [pl.context_vector(pw[0])])(P[3:5])
+        prevs = ca.horzcat(P[5], U[:, :N - 1])
+        if S.codegen:
+            dyn, ramp, out, soft, cost = stage.map(N)(X[:, :N], X[:, 1:], U, prevs, E, ca.repmat(P[3:5], 1, N),
+                                                      ca.repmat(ctx_w, 1, N))
+        else:
+            cols = [stage(X[:, k], X[:, k + 1], U[k], prevs[k], E[k], P[3:5], ctx_w) for k in range(N)]
+            dyn, ramp, out, soft, cost = (ca.horzcat(*[c[i] for c in cols]) for i in range(5))
+        J_obj = ca.sum2(cost) - scale * v * pl.ore_mass_kg(X[1, N])      # ore still in the mill keeps its value
+        g = ca.vertcat(X[:, 0] - P[0:3], ca.vec(dyn), ca.vec(ramp), ca.vec(out), ca.vec(soft))
+        z = ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(E))
+        nlp = {"x": z, "p": P, "f": J_obj, "g": g}
         self._blocks = {"X": (0, 3 * (N + 1), 3), "U": (3 * (N + 1), N, 1), "E": (3 * (N + 1) + N, N, 1)}
         ng_init, ng_dyn, ng_ramp, ng_out, ng_soft = 3, 3 * N, N, 4 * N, 2 * N
         self._gblocks = [(3, 0), (ng_dyn, 3), (ng_ramp, 1), (ng_out, 4), (ng_soft, 2)]
@@ -280,36 +300,73 @@ class NMPC:
         self.ubx = np.concatenate([Xub, s_hi * np.ones(N), inf * np.ones(N)])
         self.nz = z.shape[0]
         self.ng = g.shape[0]
-        opts: dict = {}
-        if S.codegen:
-            opts.update({"jit": True, "compiler": "shell",
-                         "jit_options": {"compiler": "gcc", "flags": ["-O1"], "verbose": False}})
         if S.solver == "ipopt":
-            base = dict(opts, print_time=False, error_on_fail=False)
+            base = dict(print_time=False, error_on_fail=False)
             ip = {"print_level": 0, "max_iter": int(S.max_iter), "max_cpu_time": float(S.max_time_s), "tol": S.tol,
                   "acceptable_tol": max(10 * S.tol, 1e-5), "acceptable_iter": 5, "sb": "yes",
                   "constr_viol_tol": 1e-8, "mu_strategy": "adaptive"}
-            self._solver_cold = ca.nlpsol("nmpc_cold", "ipopt", nlp, dict(base, ipopt=ip))
+            src = self._compiled(nlp, "ipopt") if S.codegen else nlp
+            self._solver_cold = ca.nlpsol("nmpc_cold", "ipopt", src, dict(base, ipopt=ip))
             warm = dict(ip, warm_start_init_point="yes", warm_start_bound_push=1e-6, warm_start_mult_bound_push=1e-6,
                         warm_start_slack_bound_push=1e-6, mu_init=1e-4)
-            self._solver_warm = ca.nlpsol("nmpc_warm", "ipopt", nlp, dict(base, ipopt=warm))
+            self._solver_warm = ca.nlpsol("nmpc_warm", "ipopt", src, dict(base, ipopt=warm))
         else:
             qp_opts = {"qpoases": {"printLevel": "none", "error_on_fail": False, "sparse": False},
                        "osqp": {"error_on_fail": False, "warm_start_primal": True,
                                 "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 4000}},
                        "qrqp": {"print_iter": False, "print_header": False, "error_on_fail": False}}[S.qp_solver]
-            sq = dict(opts, qpsol=S.qp_solver, qpsol_options=qp_opts, max_iter=int(S.max_iter), tol_pr=S.tol,
+            # the economic objective is not convex: with the exact Lagrangian Hessian the QP is indefinite
+            # and qpOASES' factorisation breaks down from horizon ~20 on; regularising the Hessian to
+            # positive definite (CasADi's convexify_strategy) keeps every QP solvable
+            sq = dict(qpsol=S.qp_solver, qpsol_options=qp_opts, max_iter=int(S.max_iter), tol_pr=S.tol,
                       tol_du=S.tol, print_header=False, print_iteration=False, print_time=False, print_status=False,
-                      error_on_fail=False, hessian_approximation="exact", min_step_size=1e-12)
-            self._sqp_args = ("nmpc_sqp", "sqpmethod", nlp, sq)
+                      error_on_fail=False, hessian_approximation="exact", min_step_size=1e-12,
+                      convexify_strategy="regularize", convexify_margin=1e-7)
+            self._sqp_args = ("nmpc_sqp", "sqpmethod", self._compiled(nlp, "sqpmethod", sq) if S.codegen else nlp, sq)
             self._solver_cold = ca.nlpsol(*self._sqp_args)
             self._solver_warm = self._solver_cold
             if S.rescue_with_ipopt:
                 ip = {"print_level": 0, "max_iter": max(int(S.max_iter), 50), "max_cpu_time": float(S.max_time_s),
                       "tol": S.tol, "acceptable_tol": max(10 * S.tol, 1e-5), "sb": "yes", "constr_viol_tol": 1e-8,
                       "mu_strategy": "adaptive"}
-                self._rescue = ca.nlpsol("nmpc_rescue", "ipopt", nlp, dict(print_time=False, error_on_fail=False,
-                                                                            ipopt=ip))
+                self._rescue = ca.nlpsol("nmpc_rescue", "ipopt", self._compiled(nlp, "ipopt") if S.codegen else nlp,
+                                         dict(print_time=False, error_on_fail=False, ipopt=ip))
+
+    def _compiled(self, nlp, plugin, opts=None) -> str:
+        """The NLP's functions (objective, constraints and the derivatives ``plugin`` needs) as C, compiled
+        by gcc -O1 into a shared library cached by the SHA-256 of the source (:func:`codegen_cache_dir`):
+        the cold and warm solvers share one library, and an unchanged problem is not compiled again."""
+        import casadi as ca
+        import hashlib
+        import os
+        import shutil
+        import subprocess
+        import tempfile
+
+        gcc = shutil.which("gcc")
+        if gcc is None:
+            raise InputError("codegen", True, "needs gcc on PATH to compile the NLP (or codegen = false)")
+        proto = ca.nlpsol("nmpc_proto", plugin, nlp, dict(opts or {}, error_on_fail=False) if plugin != "ipopt"
+                          else {"print_time": False})
+        cache = codegen_cache_dir()
+        with tempfile.TemporaryDirectory() as tmp:
+            c_file = os.path.join(tmp, "nmpc_nlp.c")
+            cwd = os.getcwd()
+            try:
+                os.chdir(tmp)
+                proto.generate_dependencies("nmpc_nlp.c")
+            finally:
+                os.chdir(cwd)
+            text = open(c_file, "rb").read()
+            key = hashlib.sha256(text + b"gcc -O1 " + plugin.encode()).hexdigest()[:20]
+            lib = cache / f"nmpc_{key}.so"
+            if not lib.is_file():
+                part = os.path.join(tmp, "nmpc_nlp.so")
+                subprocess.run([gcc, "-O1", "-fPIC", "-shared", c_file, "-o", part, "-lm"], check=True)
+                shutil.move(part, str(lib) + f".{os.getpid()}.part")
+                os.replace(str(lib) + f".{os.getpid()}.part", lib)     # atomic: parallel builds see all or nothing
+        self.compiled_library = str(lib)
+        return str(lib)
 
     # ------------------------------------------------------------------ state
     def reset(self):

@@ -425,6 +425,30 @@ class MillPlant:
             mats.append(sum(Tw[k] * ca.DM(C[:, :, k]) for k in range(C.shape[2])))
         return ("poly", w, mats, self._poly[0]["boxes"], self._poly[0]["degrees"])
 
+    def context_vector(self, w):
+        """:meth:`context` as one column: the three contracted coefficient matrices stacked column-major
+        (polynomial model), or ``w`` itself (spline model). With :meth:`context_from_vector` a stage
+        function can take the context as an input, computed once per horizon instead of once per stage."""
+        import casadi as ca
+
+        ctx = self.context(w)
+        if ctx[0] == "spline":
+            return w
+        return ca.vertcat(*[ca.vec(m) for m in ctx[2]])
+
+    def context_from_vector(self, c):
+        """The context tuple of :meth:`context` from a :meth:`context_vector` column ``c``."""
+        import casadi as ca
+
+        if self.model != "poly":
+            return ("spline", c[0])
+        mats, o = [], 0
+        for e in self._poly:
+            a, b = e["coef"].shape[:2]
+            mats.append(ca.reshape(c[o:o + a * b], a, b))
+            o += a * b
+        return ("poly", None, mats, self._poly[0]["boxes"], self._poly[0]["degrees"])
+
     def surrogate(self, s, J, ctx, which=(0, 1, 2)):
         """(net power [W], useful power [W], wear rate [m^3/s]) at speed fraction s, filling J (subset ``which``)."""
         import casadi as ca

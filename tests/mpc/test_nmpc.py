@@ -159,6 +159,30 @@ def test_sqp_and_ipopt_agree(plant):
     st = {"speed_rad_s": 0.74 * wc, "filling_fraction": 0.41, "hardness": 1.05, "liner_state": 0.1,
           "feed_kg_s": 260 / 3.6}
     u_i = NMPC(plant, NMPCSettings(horizon=20, solver="ipopt", tol=1e-8)).make_step(st)
-    u_s = NMPC(plant, NMPCSettings(horizon=20, solver="sqp", tol=1e-8)).make_step(st)
+    # SQP on its own (no IPOPT rescue): with the exact, indefinite Hessian of the economic objective qpOASES
+    # broke down at horizon 20 at every step; the regularised Hessian keeps each QP solvable
+    sqp = NMPC(plant, NMPCSettings(horizon=20, solver="sqp", tol=1e-8, rescue_with_ipopt=False))
+    u_s = sqp.make_step(st)
+    assert sqp.last_solve.success and not sqp.last_solve.primary_failed, sqp.last_solve
     assert u_s == pytest.approx(u_i, abs=1e-5 * wc)
+
+
+@pytest.mark.skipif(__import__("shutil").which("gcc") is None, reason="needs gcc")
+def test_compiled_nlp_equals_the_interpreted_one_and_is_cached(plant, tmp_path, monkeypatch):
+    # codegen: the same NLP as C (one mapped stage), compiled once per problem and reused from the cache
+    monkeypatch.setenv("MILLTWIN_CACHE", str(tmp_path))
+    wc = plant.critical_speed_rad_s
+    st = {"speed_rad_s": 0.74 * wc, "filling_fraction": 0.41, "hardness": 1.05, "liner_state": 0.1,
+          "feed_kg_s": 260 / 3.6}
+    u_i = NMPC(plant, NMPCSettings(horizon=6, tol=1e-8)).make_step(st)
+    c1 = NMPC(plant, NMPCSettings(horizon=6, tol=1e-8, codegen=True))
+    lib = c1.compiled_library
+    mtime = __import__("os").stat(lib).st_mtime_ns
+    u_c = c1.make_step(st)
+    assert c1.last_solve.success
+    # the same problem to the solver tolerance: tol 1e-8 on a setpoint of order 1 (fraction of critical)
+    assert u_c == pytest.approx(u_i, abs=1e-6 * wc)
+    c2 = NMPC(plant, NMPCSettings(horizon=6, tol=1e-8, codegen=True))
+    assert c2.compiled_library == lib and __import__("os").stat(lib).st_mtime_ns == mtime   # not recompiled
+    assert len(list(tmp_path.rglob("*.so"))) == 1
 
