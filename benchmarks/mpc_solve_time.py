@@ -44,7 +44,7 @@ def run_ours(plant, settings, steps):
     build = time.perf_counter() - t0
     wc = plant.critical_speed_rad_s
     x = np.array([0.80 * wc, 0.42, 1.0])
-    times, its, us, fails = [], [], [], 0
+    times, its, us, fails, primary = [], [], [], 0, 0
     for k in range(steps):
         H, F = disturbance(k)
         x[2] = H
@@ -54,9 +54,10 @@ def run_ours(plant, settings, steps):
         times.append(time.perf_counter() - t)
         its.append(c.last_solve.iterations)
         fails += not c.last_solve.success
+        primary += c.last_solve.primary_failed
         us.append(u)
         x = np.asarray(plant.f_step(x, u, [0.2, F], DT)).ravel()
-    return np.array(times), np.array(its), np.array(us), fails, build
+    return np.array(times), np.array(its), np.array(us), (fails, primary), build
 
 
 def build_do_mpc(plant, N, tol):
@@ -176,11 +177,14 @@ def stats_ms(t):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="horizon 10 only, 15 steps")
-    ap.add_argument("--codegen", action="store_true", help="also the gcc-compiled options (minutes of gcc)")
+    ap.add_argument("--codegen", action="store_true", help="also the gcc-compiled options (~16 s of gcc per problem, cache cleared first)")
     ap.add_argument("--out", default=str(HERE / "mpc_solve_time.md"))
     a = ap.parse_args(argv)
     import os
 
+    import tempfile
+
+    os.environ["MILLTWIN_CACHE"] = tempfile.mkdtemp(prefix="milltwin_bench_")   # build s includes the compile
     load0 = os.getloadavg()
     plant = seed003_plant()
     horizons = (10,) if a.quick else (10, 20, 40)
@@ -197,8 +201,6 @@ def main(argv=None):
         med_do, p95_do, max_do = stats_ms(t_do)
         rows.append((N, "do-mpc (IPOPT, same OCP)", med_do, p95_do, max_do, float("nan"), 0, b_do, 1.0, 0.0))
         for name, kw in options:
-            if kw.get("codegen") and N > 20:
-                continue
             t, its, us, fails, build = run_ours(plant, NMPCSettings(horizon=N, tol=tol, **kw), steps)
             med, p95, mx = stats_ms(t)
             dev = float(np.max(np.abs(us - u_do)) / plant.critical_speed_rad_s)
@@ -218,12 +220,12 @@ def write(a, rows, steps, load0):
              "(hardness and feed steps), the controller's own model as plant. Times: wall time of one "
              "`make_step` [ms]; median and p95 without the first (cold) step, max with it. Tables: ANALYTIC "
              "seed-003 table (not DEM).", "",
-             "| horizon | solver | median ms | p95 ms | max ms | median iterations | failures | build s | "
+             "| horizon | solver | median ms | p95 ms | max ms | median iterations | failures (primary solver / after rescue) | build s | "
              "do-mpc median / this median | max setpoint difference to do-mpc [fraction of critical] |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r[0]} | {r[1]} | {r[2]:.1f} | {r[3]:.1f} | {r[4]:.1f} | "
-                     f"{'' if r[5] != r[5] else f'{r[5]:.0f}'} | {r[6]} | {r[7]:.1f} | {r[8]:.1f} | "
+                     f"{'' if r[5] != r[5] else f'{r[5]:.0f}'} | {r[6] if isinstance(r[6], int) else f'{r[6][1]} / {r[6][0]}'} | {r[7]:.1f} | {r[8]:.1f} | "
                      f"{'' if r[1].startswith('do-mpc') else f'{r[9]:.1e}'} |")
     lines.append("")
     Path(a.out).write_text("\n".join(lines))

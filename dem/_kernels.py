@@ -604,7 +604,11 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                     snx = seg_n[sidx, 0]
                     sny = seg_n[sidx, 1]
                     dist = (px - ax) * snx + (py - ay) * sny     # signed, positive on the free side
-                    if dist >= ri or dist <= -ri:
+                    # a face acts only on centres on its free side: behind it the overlap would be >= r,
+                    # beyond any admissible numerics.overlap_limit (< 1), and the plane there is most
+                    # likely the back of a sliver thinner than the overlap (a worn liner), whose front
+                    # face holds the particle; counting it pushed particles through (delta ~2 r)
+                    if dist >= ri or dist <= 0.0:
                         continue
                     delta = ri - dist
                     cnx = snx

@@ -118,3 +118,19 @@ def test_rolling_resistance_deceleration(builders):
     # tangential spring's small oscillation
     assert a == pytest.approx(5.0 / 7.0 * mu_r * g, rel=0.02)
     assert sim.omg[0, 2] == pytest.approx(-sim.vel[0, 0] / R, rel=0.01)    # still rolling, not sliding
+
+
+def test_a_sliver_of_liner_pushes_from_its_front_face_only(builders):
+    # A worn liner can leave a sliver thinner than a particle's overlap. A face only acts on particles whose
+    # centre is on its free side: the sliver's back face (its plane 0.98 r behind this particle's centre)
+    # must not add a contact with delta ~2 r pushing the particle through the sliver. Expected: exactly the
+    # static Hertz force of the front face, F = 4/3 Y* sqrt(R) delta^1.5 along -x (no velocity: no damping).
+    w, delta = 2e-5, 1e-4
+    prof = builders.polygon_profile([(-0.5, -0.5), (-w / 2, -0.5), (-w / 2, -0.4), (w / 2, -0.4), (w / 2, -0.5),
+                                     (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)])
+    case = builders.one_body_case(profile=prof)
+    sim = builders.make_sim(case, [(-w / 2 - (R - delta), -0.45, 0.02)], [(0, 0, 0)])
+    sim._initial_forces()
+    F = 4.0 / 3.0 * YSTAR * math.sqrt(R) * delta ** 1.5
+    assert sim.force[0, 0] == pytest.approx(-F, rel=1e-9)
+    assert abs(sim.force[0, 1]) < 1e-12 * F
