@@ -21,7 +21,7 @@ class MillDrive(Fmi2Slave):
     """Seed-003 SAG-mill main drive: V/f converter, induction motor (dq or reduced), gearbox, mill load."""
 
     author = "milltwin"
-    description = "Mill main drive (V/f + induction motor + drive train + Morrell load), SI units"
+    description = "Mill main drive (V/f + induction motor + drive train + Morrell load or torque input), SI units"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -36,6 +36,7 @@ class MillDrive(Fmi2Slave):
         self.ramp_rate_Hz_s = 2.0
         self.mill_speed_setpoint_rad_s = 1.3341
         self.filling_fraction = 0.42
+        self.load_torque_N_m = -1.0       # < 0: the built-in Morrell load; >= 0: the importer's charge torque
         for name in OUTPUTS:
             setattr(self, name, 0.0)
         self._system = None
@@ -50,6 +51,9 @@ class MillDrive(Fmi2Slave):
         self.register_variable(Real("mill_speed_setpoint_rad_s", causality=Fmi2Causality.input,
                                     description="mill speed setpoint [rad/s]"))
         self.register_variable(Real("filling_fraction", causality=Fmi2Causality.input, description="charge filling [-]"))
+        self.register_variable(Real("load_torque_N_m", causality=Fmi2Causality.input,
+                                    description="charge torque at the mill [N m], held over the step; "
+                                                "< 0: the built-in Morrell load of the filling"))
         for name in OUTPUTS:
             self.register_variable(Real(name, causality=Fmi2Causality.output))
 
@@ -58,9 +62,23 @@ class MillDrive(Fmi2Slave):
 
         from drive_models.drive import equilibrium, seed003_vf_drive
 
+        from drive_models.drive import vf_drive
+        from drive_models.drivetrain import MillLoad
+
         fid = "dq" if int(self.fidelity) == 1 else "reduced"
-        self._system = seed003_vf_drive(fid, liner_wear_state=float(self.liner_wear_state),
-                                        ramp_rate_Hz_s=float(self.ramp_rate_Hz_s))
+        base = seed003_vf_drive(fid, liner_wear_state=float(self.liner_wear_state),
+                                ramp_rate_Hz_s=float(self.ramp_rate_Hz_s))
+        P = base.params
+        morrell = P.load.power
+
+        def power(speed, filling):
+            # co-simulation coupling: an importer with its own mill model (a surrogate table) gives the
+            # charge torque, held over the communication step
+            T = float(self.load_torque_N_m)
+            return T * speed if T >= 0.0 else morrell(speed, filling)
+
+        self._system = vf_drive(P.motor, P.drivetrain, MillLoad(power, P.load.standstill_speed_rad_s),
+                                control=P.control, converter=P.converter, fidelity=fid)
         self._x = equilibrium(self._system, [self.initial_mill_speed_rad_s, self.initial_filling_fraction])
         self._publish(0.0, np.array([self.mill_speed_setpoint_rad_s, self.filling_fraction]))
 

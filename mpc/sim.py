@@ -123,9 +123,14 @@ class FmuDrive:
     fidelity : int  1: dq motor, 0: reduced motor (the FMU's parameter).
     substep_s : float  The FMU's internal RK4 step [s].
     liner_state : float  The FMU's liner-state parameter (fixed at instantiation).
+    power : callable or None  ``power(speed_rad_s, filling_fraction, liner_state) -> W``: the mill model's
+        net power (the surrogate table). Given, the FMU is loaded with the torque ``power / speed`` at the
+        speed at the start of each communication step (its ``load_torque_N_m`` input), so the drive sees the
+        same mill as the charge model; None: the FMU's built-in Morrell load.
     """
 
-    def __init__(self, fmu_path, fidelity: int = 0, substep_s: float = 0.01, liner_state: float = 0.0):
+    def __init__(self, fmu_path, fidelity: int = 0, substep_s: float = 0.01, liner_state: float = 0.0,
+                 power=None):
         import fmpy
         from fmpy.fmi2 import FMU2Slave
 
@@ -135,8 +140,17 @@ class FmuDrive:
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self._cls = FMU2Slave
         self.fidelity, self.substep_s, self.liner_state = int(fidelity), float(substep_s), float(liner_state)
+        self.power = power
+        if power is not None and "load_torque_N_m" not in self.vr:
+            raise InputError("drive.fmu", self.path, "has no load_torque_N_m input (export it again with this "
+                                                     "version of drive_models.fmu.export_fmu)")
         self.fmu = None
         self.t = 0.0
+        self._speed = None
+
+    def _load_torque(self, speed_rad_s, filling_fraction):
+        w = max(float(speed_rad_s), 1e-3)
+        return float(self.power(w, float(filling_fraction), self.liner_state)) / w
 
     def set_liner_state(self, w: float):
         self.liner_state = float(w)   # takes effect at the next reset (a fixed parameter of the FMU)
@@ -154,6 +168,8 @@ class FmuDrive:
         fmu.setReal([vr["substep_s"], vr["initial_mill_speed_rad_s"], vr["initial_filling_fraction"],
                      vr["liner_wear_state"], vr["mill_speed_setpoint_rad_s"], vr["filling_fraction"]],
                     [self.substep_s, speed_rad_s, filling_fraction, self.liner_state, speed_rad_s, filling_fraction])
+        if self.power is not None:
+            fmu.setReal([vr["load_torque_N_m"]], [self._load_torque(speed_rad_s, filling_fraction)])
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         self.fmu, self.t = fmu, 0.0
@@ -163,6 +179,7 @@ class FmuDrive:
         names = ["mill_speed_rad_s", "stator_current_A", "electrical_power_W", "electromagnetic_torque_N_m",
                  "mill_power_W"]
         v = self.fmu.getReal([self.vr[n] for n in names])
+        self._speed = v[0]
         return {"speed_rad_s": v[0], "stator_current_A": v[1], "electrical_power_W": v[2], "motor_torque_N_m": v[3],
                 "mill_power_W": v[4]}
 
@@ -170,6 +187,8 @@ class FmuDrive:
         vr = self.vr
         self.fmu.setReal([vr["mill_speed_setpoint_rad_s"], vr["filling_fraction"]],
                          [float(speed_setpoint_rad_s), float(filling_fraction)])
+        if self.power is not None:
+            self.fmu.setReal([vr["load_torque_N_m"]], [self._load_torque(speed_setpoint_rad_s, filling_fraction)])
         self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=float(dt_s))
         self.t += float(dt_s)
         return self._report()

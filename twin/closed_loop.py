@@ -166,7 +166,10 @@ def build(sc, case, t, out):
             from drive_models.fmu import export_fmu
 
             path = export_fmu(out / "drive.fmu")
-        drive = mpc.FmuDrive(path, fidelity=0, substep_s=d.fmu_substep_s, liner_state=w0)
+        # the FMU is loaded with this mill's table (its load_torque_N_m input), not its built-in Morrell load
+        drive = mpc.FmuDrive(path, fidelity=0, substep_s=d.fmu_substep_s, liner_state=w0,
+                             power=lambda speed, J, w: float(t.evaluate("net_power_W", speed / wc, J, w,
+                                                                        extrapolation="clamp")))
     else:
         drive = scenario_reduced_drive(sc, case, plant, w0)
     sub = sc.horizon.drive_time_step_s or min(10.0, Ts)

@@ -99,3 +99,18 @@ def test_fmu_drive_adaptor_matches_python_reduced_drive(plant, tmp_path):
         assert ya["electrical_power_W"] == pytest.approx(yb["electrical_power_W"], rel=1e-2)
     assert ya["speed_rad_s"] == pytest.approx(0.70 * wc, rel=2e-3)     # it followed the setpoint
     a.close()
+    # the FMU loaded through its load_torque_N_m input by the importer's mill model (here 0.8 x the table,
+    # so that the built-in Morrell load cannot pass): the same drive as the Python one on that load. The
+    # torque is held over each 5 s step at its speed setpoint, which the drive reaches in ~1 s: 1 %
+    truth = MillSimulator(plant).plant
+    fP = truth._fP
+    a = FmuDrive(fmu, fidelity=0, substep_s=0.01,
+                 power=lambda speed, J, w: 0.8 * float(fP(speed / wc, J, w)))
+    b = ReducedDrive(truth, power=lambda s, J, w: 0.8 * fP(s, J, w))
+    ya, yb = a.reset(0.72 * wc, 0.40), b.reset(0.72 * wc, 0.40)
+    for sp in (0.74, 0.74, 0.70):
+        ya, yb = a.advance(sp * wc, 0.40, 5.0), b.advance(sp * wc, 0.40, 5.0)
+        assert ya["speed_rad_s"] == pytest.approx(yb["speed_rad_s"], rel=1e-4)
+        assert ya["electrical_power_W"] == pytest.approx(yb["electrical_power_W"], rel=1e-2)
+        assert ya["mill_power_W"] == pytest.approx(0.8 * float(fP(ya["speed_rad_s"] / wc, 0.40, 0.0)), rel=1e-2)
+    a.close()
