@@ -335,6 +335,8 @@ class MillPlant:
     rk4_substeps : int  RK4 steps per sample for the filling.
     model : str  "poly" (default): Chebyshev fits of the table (:func:`poly_surrogate`, fast NLPs);
         "spline": the table's own cubic spline (:func:`sx_interpolant`; exact, slower derivatives).
+    grinding_power : str  The table output that grinds: "auto" (``useful_power_W`` when the table has it,
+        else ``net_power_W``), "useful_power_W" or "net_power_W" (Bond-type specific energy).
 
     Attributes
     ----------
@@ -348,6 +350,7 @@ class MillPlant:
     economics: EconomicSettings = field(default_factory=EconomicSettings)
     rk4_substeps: int = 1
     model: str = "poly"
+    grinding_power: str = "auto"
 
     STATES = ("speed_rad_s", "filling_fraction", "hardness")
     PARAMS = ("liner_state", "feed_kg_s")
@@ -372,7 +375,13 @@ class MillPlant:
         D, L = float(meta["inside_diameter_m"]), float(meta["full_length_m"])
         self.volume_m3 = math.pi * D * D / 4.0 * L
         self.liner_wearable_volume_m3 = float(meta["liner_wearable_mass_kg"]) / float(meta["liner_density_kg_m3"])
-        self.useful_output = "useful_power_W" if "useful_power_W" in t.outputs else "net_power_W"
+        if self.grinding_power == "auto":
+            self.useful_output = "useful_power_W" if "useful_power_W" in t.outputs else "net_power_W"
+        elif self.grinding_power in ("useful_power_W", "net_power_W") and self.grinding_power in t.outputs:
+            self.useful_output = self.grinding_power
+        else:
+            raise InputError("grinding_power", self.grinding_power,
+                             f"must be 'auto' or a power output of the table ({', '.join(t.outputs)})")
         ax = t.axes
         self.speed_axis = (float(ax["speed_fraction_critical"][0]), float(ax["speed_fraction_critical"][-1]))
         self.filling_axis = (float(ax["filling_fraction"][0]), float(ax["filling_fraction"][-1]))
@@ -562,14 +571,16 @@ class MillPlant:
 
     def with_table(self, table) -> "MillPlant":
         """The same plant on another table (e.g. a perturbed one for the simulator)."""
-        return MillPlant(table, self.limits, self.ore, self.economics, self.rk4_substeps, self.model)
+        return MillPlant(table, self.limits, self.ore, self.economics, self.rk4_substeps, self.model,
+                         self.grinding_power)
 
     def with_model(self, model: str) -> "MillPlant":
-        return MillPlant(self.table, self.limits, self.ore, self.economics, self.rk4_substeps, model)
+        return MillPlant(self.table, self.limits, self.ore, self.economics, self.rk4_substeps, model,
+                         self.grinding_power)
 
     def with_limits(self, **changes) -> "MillPlant":
         return MillPlant(self.table, replace(self.limits, **changes), self.ore, self.economics, self.rk4_substeps,
-                         self.model)
+                         self.model, self.grinding_power)
 
     def cost_rates(self):
         """(c_E [currency/J], c_w [currency/m^3], v [currency/kg]) from the economic settings."""

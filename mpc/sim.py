@@ -281,10 +281,11 @@ _TRUTH: dict = {}
 def truth_plant(plant):
     """The simulator's version of a plant: the table's exact spline (``model="spline"``), two RK4 substeps,
     and no smooth feed cut (the simulator switches the feed itself). Cached per table and settings."""
-    key = (id(plant.table), plant.limits, plant.ore, plant.economics)
+    key = (id(plant.table), plant.limits, plant.ore, plant.economics, plant.grinding_power)
     if key not in _TRUTH:
         ore = replace(plant.ore, feed_trip_filling=0.89, feed_trip_width=1e-3)
-        _TRUTH[key] = (plant.table, plant.__class__(plant.table, plant.limits, ore, plant.economics, 2, "spline"))
+        _TRUTH[key] = (plant.table, plant.__class__(plant.table, plant.limits, ore, plant.economics, 2, "spline",
+                                                          plant.grinding_power))
         if len(_TRUTH) > 64:
             _TRUTH.pop(next(iter(_TRUTH)))
     return _TRUTH[key][1]

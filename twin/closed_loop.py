@@ -136,7 +136,7 @@ def build(sc, case, t, out):
     ore = mpc.OreSettings(specific_energy_kWh_t=sc.ore.specific_energy_kWh_t, **sc.ore.charge)
     econ = mpc.EconomicSettings(energy_price_per_MWh=1000.0 * sc.economics.energy_price_per_kWh,
                                 relining_cost=sc.economics.reline_cost, **sc.controller.economics)
-    plant = mpc.MillPlant(t, limits, ore, econ)
+    plant = mpc.MillPlant(t, limits, ore, econ, grinding_power=sc.ore.grinding_power)
     c = sc.controller
     if c.type == "nmpc":
         ctrl = mpc.NMPC(plant, mpc.NMPCSettings(horizon=c.prediction_horizon_steps, sample_time_s=Ts, solver=c.solver,

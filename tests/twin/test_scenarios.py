@@ -105,14 +105,22 @@ def test_shipped_scenario_runs_and_writes_its_files(name, shipped_runs):
 
 
 def test_maintenance_plan_physics(shipped_runs):
-    """Power falls as the liner wears (seed 001) until relining; the band brackets the nominal date."""
+    """Power follows the table as the liner wears until relining; the band brackets the nominal date."""
+    from twin.tables import load_table
+
     summary, out, _ = shipped_runs("mshts_5500x6500_maintenance.toml")
     df = pd.read_csv(out / "liner_life.csv")
     r = summary["results"]
     first = r["first_relining_h"] if r["first_relining_h"] is not None else df["time_h"].iloc[-1]
     before = df[(df["time_h"] < first) & (df["availability"] > 0)]
-    # the analytic / DEM tables lose power with w: a worn liner lifts less (seed 001 Sec. 4)
-    assert before["net_power_W"].iloc[-1] < before["net_power_W"].iloc[0]
+    # The power moves with w as the mill's table says at the operating point (to the table's rounding, 1e-9).
+    # Its sign is the table's physics: seed 001's bar lifters lose power as they wear (less lift); the DEM
+    # table of seed 003's wave liner gains ~5 % by w = 0.27 (the shell pockets widen the drum).
+    t = load_table(summary["table"])
+    for i in (0, -1):
+        row = before.iloc[i]
+        P = float(t.evaluate("net_power_W", row["speed_fraction_critical"], row["filling_fraction"], row["liner_state"]))
+        assert row["net_power_W"] == pytest.approx(P, rel=1e-9)
     assert (before["liner_state"].diff().dropna() >= -1e-15).all()       # w never decreases between relinings
     assert (df["liner_state_low_wear"] <= df["liner_state_high_wear"] + 1e-12)[df["time_h"] < first].all()
     lo, hi = r["first_relining_band_h"]
