@@ -307,8 +307,10 @@ class NMPC:
                   "constr_viol_tol": 1e-8, "mu_strategy": "adaptive"}
             src = self._compiled(nlp, "ipopt") if S.codegen else nlp
             self._solver_cold = ca.nlpsol("nmpc_cold", "ipopt", src, dict(base, ipopt=ip))
+            # warm: the shifted solution is close to the new one, so start the barrier small and lower it
+            # monotonically (adaptive mu restarts the barrier search: p95 20 ms -> 15 ms at N = 20, compiled)
             warm = dict(ip, warm_start_init_point="yes", warm_start_bound_push=1e-6, warm_start_mult_bound_push=1e-6,
-                        warm_start_slack_bound_push=1e-6, mu_init=1e-4)
+                        warm_start_slack_bound_push=1e-6, mu_init=1e-6, mu_strategy="monotone")
             self._solver_warm = ca.nlpsol("nmpc_warm", "ipopt", src, dict(base, ipopt=warm))
         else:
             qp_opts = {"qpoases": {"printLevel": "none", "error_on_fail": False, "sparse": False},
