@@ -820,17 +820,23 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
         diag[D_DISP2] = m
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _kick(i, vel, omg, force, torque, inv_mass, inv_inertia, half_dt):
+    """Half kick of particle i: velocity and spin by half_dt x force / mass and torque / inertia."""
+    a = half_dt * inv_mass[i]
+    vel[i, 0] += a * force[i, 0]
+    vel[i, 1] += a * force[i, 1]
+    vel[i, 2] += a * force[i, 2]
+    b = half_dt * inv_inertia[i]
+    omg[i, 0] += b * torque[i, 0]
+    omg[i, 1] += b * torque[i, 1]
+    omg[i, 2] += b * torque[i, 2]
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def kick(vel, omg, force, torque, inv_mass, inv_inertia, half_dt):
     for i in prange(vel.shape[0]):
-        a = half_dt * inv_mass[i]
-        vel[i, 0] += a * force[i, 0]
-        vel[i, 1] += a * force[i, 1]
-        vel[i, 2] += a * force[i, 2]
-        b = half_dt * inv_inertia[i]
-        omg[i, 0] += b * torque[i, 0]
-        omg[i, 1] += b * torque[i, 1]
-        omg[i, 2] += b * torque[i, 2]
+        _kick(i, vel, omg, force, torque, inv_mass, inv_inertia, half_dt)
 
 
 @njit(cache=True, error_model="numpy")
@@ -851,14 +857,7 @@ def kick_drift(pos, vel, omg, force, torque, inv_mass, inv_inertia, half_dt, dt,
     n = pos.shape[0]
     half = 0.5 * length
     for i in prange(n):
-        a = half_dt * inv_mass[i]
-        vel[i, 0] += a * force[i, 0]
-        vel[i, 1] += a * force[i, 1]
-        vel[i, 2] += a * force[i, 2]
-        b = half_dt * inv_inertia[i]
-        omg[i, 0] += b * torque[i, 0]
-        omg[i, 1] += b * torque[i, 1]
-        omg[i, 2] += b * torque[i, 2]
+        _kick(i, vel, omg, force, torque, inv_mass, inv_inertia, half_dt)
         disp2[i] = _drift(i, dt, pos, vel, zimage, pos_ref, length, half)
     m = 0.0
     for i in range(n):

@@ -146,7 +146,6 @@ class FmuDrive:
                                                      "version of drive_models.fmu.export_fmu)")
         self.fmu = None
         self.t = 0.0
-        self._speed = None
 
     def _load_torque(self, speed_rad_s, filling_fraction):
         w = max(float(speed_rad_s), 1e-3)
@@ -179,7 +178,6 @@ class FmuDrive:
         names = ["mill_speed_rad_s", "stator_current_A", "electrical_power_W", "electromagnetic_torque_N_m",
                  "mill_power_W"]
         v = self.fmu.getReal([self.vr[n] for n in names])
-        self._speed = v[0]
         return {"speed_rad_s": v[0], "stator_current_A": v[1], "electrical_power_W": v[2], "motor_torque_N_m": v[3],
                 "mill_power_W": v[4]}
 
