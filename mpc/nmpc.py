@@ -36,6 +36,9 @@ from dem.errors import InputError
 
 SOLVERS = ("ipopt", "sqp")
 QP_SOLVERS = ("qpoases", "osqp", "qrqp")
+# weight of the shooting-gap penalty that convexifies the SQP's QPs (see NMPC._build); in the units of the
+# scaled objective (one step at full power costs ~1) per (fraction of critical, filling fraction, hardness)^2
+SQP_GAP_PENALTY = 1.0e4
 
 
 def codegen_cache_dir():
@@ -268,34 +271,47 @@ class NMPC:
         # differentiates and generates C for one stage only (a few hundred kB instead of ~16 MB at N = 20,
         # seconds of gcc instead of minutes), and the compiled map loop runs as fast as the inlined graph.
         M = ca.MX if S.codegen else ca.SX
-        X = M.sym("X", 3, N + 1)     # (s, J, H)
+        # the states of stages 1..N; stage 0 is the measured state itself (a parameter, not a variable with
+        # an equality): its curvature then stays out of the Hessian, whose regularisation for the SQP would
+        # otherwise be set by it (the filling at stage 0 gave eigenvalue -500 against a reduced Hessian of
+        # 29-724, and the regularised SQP converged linearly and ran out of iterations on ~10 % of steps)
+        X = M.sym("X", 3, N)         # (s, J, H)
         U = M.sym("U", 1, N)         # s setpoints
         E = M.sym("E", 1, N)         # filling slack, stages 1..N
         P = M.sym("P", 6)            # s0, J0, H0, w, F, u_prev (s)
         ctx_w = ca.Function("nmpc_context", [pw], [pl.context_vector(pw[0])])(P[3:5])
         prevs = ca.horzcat(P[5], U[:, :N - 1])
+        Xf = ca.horzcat(P[0:3], X)   # stages 0..N
         if S.codegen:
-            dyn, ramp, out, soft, cost = stage.map(N)(X[:, :N], X[:, 1:], U, prevs, E, ca.repmat(P[3:5], 1, N),
+            dyn, ramp, out, soft, cost = stage.map(N)(Xf[:, :N], X, U, prevs, E, ca.repmat(P[3:5], 1, N),
                                                       ca.repmat(ctx_w, 1, N))
         else:
-            cols = [stage(X[:, k], X[:, k + 1], U[k], prevs[k], E[k], P[3:5], ctx_w) for k in range(N)]
+            cols = [stage(Xf[:, k], X[:, k], U[k], prevs[k], E[k], P[3:5], ctx_w) for k in range(N)]
             dyn, ramp, out, soft, cost = (ca.horzcat(*[c[i] for c in cols]) for i in range(5))
-        J_obj = ca.sum2(cost) - scale * v * pl.ore_mass_kg(X[1, N])      # ore still in the mill keeps its value
-        g = ca.vertcat(X[:, 0] - P[0:3], ca.vec(dyn), ca.vec(ramp), ca.vec(out), ca.vec(soft))
+        J_obj = ca.sum2(cost) - scale * v * pl.ore_mass_kg(X[1, N - 1])      # ore still in the mill keeps its value
+        g = ca.vertcat(ca.vec(dyn), ca.vec(ramp), ca.vec(out), ca.vec(soft))
         z = ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(E))
+        if S.solver == "sqp":
+            # the economic objective is not convex (the filling's curvature reaches -520 at stage 1, against
+            # a reduced Hessian of 26-790 on the dynamics' null space), and qpOASES stops on an indefinite QP.
+            # An exact penalty of the shooting gaps, (mu / 2) |dyn|^2, is zero with its gradient at every
+            # feasible point, so the solution and its multipliers are unchanged, and it adds mu A'A (A the
+            # dynamics' Jacobian) to the Hessian: for mu above the negative curvature the QP is convex on the
+            # whole space (Finsler's lemma) and the SQP keeps exact-Hessian steps (3-9 iterations)
+            J_obj = J_obj + 0.5 * SQP_GAP_PENALTY * ca.sumsqr(ca.vec(dyn))
         nlp = {"x": z, "p": P, "f": J_obj, "g": g}
-        self._blocks = {"X": (0, 3 * (N + 1), 3), "U": (3 * (N + 1), N, 1), "E": (3 * (N + 1) + N, N, 1)}
-        ng_init, ng_dyn, ng_ramp, ng_out, ng_soft = 3, 3 * N, N, 4 * N, 2 * N
-        self._gblocks = [(3, 0), (ng_dyn, 3), (ng_ramp, 1), (ng_out, 4), (ng_soft, 2)]
+        self._blocks = {"X": (0, 3 * N, 3), "U": (3 * N, N, 1), "E": (4 * N, N, 1)}
+        ng_dyn, ng_ramp, ng_out, ng_soft = 3 * N, N, 4 * N, 2 * N
+        self._gblocks = [(ng_dyn, 3), (ng_ramp, 1), (ng_out, 4), (ng_soft, 2)]
         inf = np.inf
         ramp = lim.ramp_rate_rad_s2 * dt / wc
-        self.lbg = np.concatenate([np.zeros(ng_init + ng_dyn), -ramp * np.ones(ng_ramp), -inf * np.ones(ng_out),
+        self.lbg = np.concatenate([np.zeros(ng_dyn), -ramp * np.ones(ng_ramp), -inf * np.ones(ng_out),
                                    np.tile([-inf, econ.filling_min], N)])
-        self.ubg = np.concatenate([np.zeros(ng_init + ng_dyn), ramp * np.ones(ng_ramp), np.ones(ng_out),
+        self.ubg = np.concatenate([np.zeros(ng_dyn), ramp * np.ones(ng_ramp), np.ones(ng_out),
                                    np.tile([econ.filling_max, inf], N)])
         s_lo, s_hi = lim.speed_min_fraction_critical, lim.speed_max_fraction_critical
-        Xlb = np.tile([0.0, 0.0, 0.05], N + 1)
-        Xub = np.tile([1.5, 0.9, 20.0], N + 1)
+        Xlb = np.tile([0.0, 0.0, 0.05], N)
+        Xub = np.tile([1.5, 0.9, 20.0], N)
         self.lbx = np.concatenate([Xlb, s_lo * np.ones(N), np.zeros(N)])
         self.ubx = np.concatenate([Xub, s_hi * np.ones(N), inf * np.ones(N)])
         self.nz = z.shape[0]
@@ -317,13 +333,14 @@ class NMPC:
                        "osqp": {"error_on_fail": False, "warm_start_primal": True,
                                 "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 4000}},
                        "qrqp": {"print_iter": False, "print_header": False, "error_on_fail": False}}[S.qp_solver]
-            # the economic objective is not convex: with the exact Lagrangian Hessian the QP is indefinite
-            # and qpOASES' factorisation breaks down from horizon ~20 on; regularising the Hessian to
-            # positive definite (CasADi's convexify_strategy) keeps every QP solvable
+            # exact Lagrangian Hessian, convex through the gap penalty above. CasADi's convexify_strategy
+            # "regularize" instead adds a Gershgorin bound of the most negative curvature to the whole
+            # diagonal: every step shrinks, the SQP converges linearly and ran out of 100 iterations on
+            # 9.7 % of the stress test's steps
             sq = dict(qpsol=S.qp_solver, qpsol_options=qp_opts, max_iter=int(S.max_iter), tol_pr=S.tol,
                       tol_du=S.tol, print_header=False, print_iteration=False, print_time=False, print_status=False,
                       error_on_fail=False, hessian_approximation="exact", min_step_size=1e-12,
-                      convexify_strategy="regularize", convexify_margin=1e-7)
+                      convexify_strategy="none")
             self._sqp_args = ("nmpc_sqp", "sqpmethod", self._compiled(nlp, "sqpmethod", sq) if S.codegen else nlp, sq)
             self._solver_cold = ca.nlpsol(*self._sqp_args)
             self._solver_warm = self._solver_cold
@@ -405,19 +422,17 @@ class NMPC:
         if warm and self._z is not None:
             X, nU = self._blocks["X"], self._blocks["U"]
             z = self._z
-            Xs = z[X[0]:X[0] + X[1]].reshape(N + 1, 3)
+            Xs = z[X[0]:X[0] + X[1]].reshape(N, 3)
             Us = z[nU[0]:nU[0] + nU[1]]
             Es = z[self._blocks["E"][0]:]
             Xs = np.vstack([Xs[1:], Xs[-1:]])
-            Xs[0] = [s0, J0, H0]
             Us = np.concatenate([Us[1:], Us[-1:]])
             Es = np.concatenate([Es[1:], Es[-1:]])
             z0 = np.concatenate([Xs.ravel(), Us, Es])
-            lam_x = self._shift(self._lam_x, [(3 * (N + 1), 3), (N, 1), (N, 1)])
+            lam_x = self._shift(self._lam_x, [(3 * N, 3), (N, 1), (N, 1)])
             lam_g = self._shift(self._lam_g, self._gblocks)
             return z0, lam_x, lam_g
-        z0 = np.concatenate([np.tile([u_prev_s, J0, H0], N + 1), u_prev_s * np.ones(N), np.zeros(N)])
-        z0[0] = s0
+        z0 = np.concatenate([np.tile([u_prev_s, J0, H0], N), u_prev_s * np.ones(N), np.zeros(N)])
         return z0, np.zeros(self.nz), np.zeros(self.ng)
 
     # ------------------------------------------------------------------ step
