@@ -130,75 +130,85 @@ def spline_coefficients(axes: list[np.ndarray], values: np.ndarray, method: str 
     return knots, c, degrees
 
 
-@nb.njit(cache=True, parallel=True)
-def _eval_bspline(knots, nknots, degrees, coef, terms_idx, terms_off, pts, out):
-    """Tensor B-spline at points ``pts`` (m, d). ``knots`` (d, max knots) padded, ``nknots`` per axis;
-    ``coef`` flat; the product over axes of the k_a + 1 non-zero basis functions is summed over the
-    precomputed multi-index table ``terms_idx`` (n_terms, d) with flat offsets ``terms_off`` (n_terms).
-    Basis values by the Cox-de Boor recursion (de Boor 2001, ch. X)."""
-    m, d = pts.shape
+@nb.njit(cache=True)
+def _eval_bspline_range(knots, nknots, degrees, coef, terms_idx, terms_off, pts, out, p0, p1):
+    """Tensor B-spline at points ``pts[p0:p1]`` (rows of (m, d)) into ``out[p0:p1]``. ``knots`` (d, max
+    knots) padded, ``nknots`` per axis; ``coef`` flat; the product over axes of the k_a + 1 non-zero basis
+    functions is summed over the precomputed multi-index table ``terms_idx`` (n_terms, d) with flat offsets
+    ``terms_off`` (n_terms). Basis values by the Cox-de Boor recursion (de Boor 2001, ch. X)."""
+    d = pts.shape[1]
     kmax = 0
     for a in range(d):
         kmax = max(kmax, degrees[a])
     n_terms = terms_idx.shape[0]
-    chunk = 4096
-    n_chunks = (m + chunk - 1) // chunk
-    for ch in nb.prange(n_chunks):
-        bas = np.zeros((d, kmax + 1))     # scratch, once per chunk
-        left = np.empty(kmax + 1)
-        right = np.empty(kmax + 1)
-        for p in range(ch * chunk, min(m, (ch + 1) * chunk)):
-            base = 0
-            for a in range(d):
-                k = degrees[a]
-                ncoef = nknots[a] - k - 1
-                x = pts[p, a]
-                # knot span: t[span] <= x < t[span + 1], the last span closed at the right end
-                if x >= knots[a, ncoef]:
-                    span = ncoef - 1
-                else:
-                    lo = k
-                    hi = ncoef
-                    while hi - lo > 1:
-                        mid = (lo + hi) // 2
-                        if knots[a, mid] <= x:
-                            lo = mid
-                        else:
-                            hi = mid
-                    span = lo
-                bas[a, 0] = 1.0
-                for j in range(1, k + 1):
-                    left[j] = x - knots[a, span + 1 - j]
-                    right[j] = knots[a, span + j] - x
-                    saved = 0.0
-                    for r in range(j):
-                        den = right[r + 1] + left[j - r]
-                        temp = bas[a, r] / den if den != 0.0 else 0.0
-                        bas[a, r] = saved + right[r + 1] * temp
-                        saved = left[j - r] * temp
-                    bas[a, j] = saved
-                base += (span - k) * terms_off[n_terms + a]
-            total = 0.0
-            if d == 3:                        # the standard (speed, filling, liner) table: nested sums
-                s0 = terms_off[n_terms]
-                s1 = terms_off[n_terms + 1]
-                s2 = terms_off[n_terms + 2]
-                for i in range(degrees[0] + 1):
-                    acc1 = 0.0
-                    for j in range(degrees[1] + 1):
-                        acc2 = 0.0
-                        off = base + i * s0 + j * s1
-                        for k in range(degrees[2] + 1):
-                            acc2 += bas[2, k] * coef[off + k * s2]
-                        acc1 += bas[1, j] * acc2
-                    total += bas[0, i] * acc1
+    bas = np.zeros((d, kmax + 1))
+    left = np.empty(kmax + 1)
+    right = np.empty(kmax + 1)
+    for p in range(p0, p1):
+        base = 0
+        for a in range(d):
+            k = degrees[a]
+            ncoef = nknots[a] - k - 1
+            x = pts[p, a]
+            # knot span: t[span] <= x < t[span + 1], the last span closed at the right end
+            if x >= knots[a, ncoef]:
+                span = ncoef - 1
             else:
-                for q in range(n_terms):
-                    w = 1.0
-                    for a in range(d):
-                        w *= bas[a, terms_idx[q, a]]
-                    total += w * coef[base + terms_off[q]]
-            out[p] = total
+                lo = k
+                hi = ncoef
+                while hi - lo > 1:
+                    mid = (lo + hi) // 2
+                    if knots[a, mid] <= x:
+                        lo = mid
+                    else:
+                        hi = mid
+                span = lo
+            bas[a, 0] = 1.0
+            for j in range(1, k + 1):
+                left[j] = x - knots[a, span + 1 - j]
+                right[j] = knots[a, span + j] - x
+                saved = 0.0
+                for r in range(j):
+                    den = right[r + 1] + left[j - r]
+                    temp = bas[a, r] / den if den != 0.0 else 0.0
+                    bas[a, r] = saved + right[r + 1] * temp
+                    saved = left[j - r] * temp
+                bas[a, j] = saved
+            base += (span - k) * terms_off[n_terms + a]
+        total = 0.0
+        if d == 3:                        # the standard (speed, filling, liner) table: nested sums
+            s0 = terms_off[n_terms]
+            s1 = terms_off[n_terms + 1]
+            s2 = terms_off[n_terms + 2]
+            for i in range(degrees[0] + 1):
+                acc1 = 0.0
+                for j in range(degrees[1] + 1):
+                    acc2 = 0.0
+                    off = base + i * s0 + j * s1
+                    for k in range(degrees[2] + 1):
+                        acc2 += bas[2, k] * coef[off + k * s2]
+                    acc1 += bas[1, j] * acc2
+                total += bas[0, i] * acc1
+        else:
+            for q in range(n_terms):
+                w = 1.0
+                for a in range(d):
+                    w *= bas[a, terms_idx[q, a]]
+                total += w * coef[base + terms_off[q]]
+        out[p] = total
+
+
+_CHUNK = 4096
+
+
+@nb.njit(cache=True, parallel=True)
+def _eval_bspline(knots, nknots, degrees, coef, terms_idx, terms_off, pts, out):
+    """:func:`_eval_bspline_range` over all points, in chunks of ``_CHUNK`` across threads."""
+    m = pts.shape[0]
+    n_chunks = (m + _CHUNK - 1) // _CHUNK
+    for ch in nb.prange(n_chunks):
+        _eval_bspline_range(knots, nknots, degrees, coef, terms_idx, terms_off, pts, out, ch * _CHUNK,
+                            min(m, (ch + 1) * _CHUNK))
 
 
 @dataclass
@@ -225,8 +235,11 @@ class _Spline:
     def __call__(self, pts: np.ndarray) -> np.ndarray:
         pts = np.ascontiguousarray(pts, np.float64)
         out = np.empty(pts.shape[0])
-        _eval_bspline(self._knots, self._nknots, self._deg, self._flat_coef, self._terms_idx,
-                      self._terms_off, pts, out)
+        args = (self._knots, self._nknots, self._deg, self._flat_coef, self._terms_idx, self._terms_off, pts, out)
+        if pts.shape[0] <= _CHUNK:        # one chunk: no threads (waking the pool costs ms on a busy machine)
+            _eval_bspline_range(*args, 0, pts.shape[0])
+        else:
+            _eval_bspline(*args)
         return out
 
     def casadi(self, name):

@@ -130,6 +130,16 @@ def calibrate(t, facts, econ, history, m: Measurements, series, *, k0: float = 1
     from scipy.stats import t as student_t
 
     h = 0.02                                 # step in ln k of the central-difference Jacobian
+    if m.quantity == "lifter_height_m" and series is not None:
+        # a height below the most-worn profile's cannot be predicted by any k (h(w) ends at the table's last
+        # liner state); readings within a gauge allowance of 5 % of the new height are still fitted
+        h_end = float(np.min(series.lifter_height_m))
+        i = int(np.argmin(m.values))
+        if m.values[i] < h_end - 0.05 * float(series.lifter_height_m[0]):
+            raise InputError("liner.measurements_csv", f"{1e3 * m.values[i]:.1f} mm at {m.operating_h[i]:g} h",
+                             f"is below the lowest lifter height the table's liner profiles reach "
+                             f"({1e3 * h_end:.1f} mm, liner states up to {float(series.w[-1]):.3g}); fitting it needs a "
+                             "table whose liner axis goes further (a longer DEM wear campaign)")
 
     def pred(theta):
         """Predicted measurements at ln k = theta - h, theta, theta + h (three lanes, one integration)."""
