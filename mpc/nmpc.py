@@ -292,8 +292,9 @@ class NMPC:
         g = ca.vertcat(ca.vec(dyn), ca.vec(ramp), ca.vec(out), ca.vec(soft))
         z = ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(E))
         if S.solver == "sqp":
-            # the economic objective is not convex (the filling's curvature reaches -520 at stage 1, against
-            # a reduced Hessian of 26-790 on the dynamics' null space), and qpOASES stops on an indefinite QP.
+            # the Lagrangian is not convex (the filling dynamics' curvature times its multiplier reaches -550 at
+            # stage 1, against a reduced Hessian of 26-790 on the dynamics' null space), and qpOASES stops on
+            # an indefinite QP.
             # An exact penalty of the shooting gaps, (mu / 2) |dyn|^2, is zero with its gradient at every
             # feasible point, so the solution and its multipliers are unchanged, and it adds mu A'A (A the
             # dynamics' Jacobian) to the Hessian: for mu above the negative curvature the QP is convex on the

@@ -159,12 +159,67 @@ def test_sqp_and_ipopt_agree(plant):
     st = {"speed_rad_s": 0.74 * wc, "filling_fraction": 0.41, "hardness": 1.05, "liner_state": 0.1,
           "feed_kg_s": 260 / 3.6}
     u_i = NMPC(plant, NMPCSettings(horizon=20, solver="ipopt", tol=1e-8)).make_step(st)
-    # SQP on its own (no IPOPT rescue): with the exact, indefinite Hessian of the economic objective qpOASES
-    # broke down at horizon 20 at every step; the regularised Hessian keeps each QP solvable
+    # SQP on its own (no IPOPT rescue): with the exact, indefinite Hessian qpOASES broke down at horizon 20 at
+    # every step; the shooting-gap penalty keeps each QP convex (NMPC._build)
     sqp = NMPC(plant, NMPCSettings(horizon=20, solver="sqp", tol=1e-8, rescue_with_ipopt=False))
     u_s = sqp.make_step(st)
     assert sqp.last_solve.success and not sqp.last_solve.primary_failed, sqp.last_solve
     assert u_s == pytest.approx(u_i, abs=1e-5 * wc)
+
+
+def _lagrangian_hessian_min_eig(ctl, st):
+    """Smallest eigenvalue of the Hessian of the Lagrangian of ctl's NLP at its optimum for state st."""
+    import casadi as ca
+
+    nlp = ctl._sqp_args[2]
+    wc = ctl.wc
+    p = np.array([st["speed_rad_s"] / wc, st["filling_fraction"], st["hardness"], st["liner_state"],
+                  st["feed_kg_s"], st["speed_rad_s"] / wc])
+    s = ca.nlpsol("ref", "ipopt", nlp, {"print_time": False, "ipopt": {"print_level": 0, "tol": 1e-10, "sb": "yes"}})
+    z0, _, _ = ctl._initial_guess(p[0], p[1], p[2], p[5], False)
+    sol = s(x0=np.clip(z0, ctl.lbx, ctl.ubx), p=p, lbx=ctl.lbx, ubx=ctl.ubx, lbg=ctl.lbg, ubg=ctl.ubg)
+    assert s.stats()["success"]
+    lam = ca.SX.sym("lam", nlp["g"].shape[0])
+    H = ca.Function("H", [nlp["x"], nlp["p"], lam],
+                    [ca.hessian(nlp["f"] + ca.dot(lam, nlp["g"]), nlp["x"])[0]])(sol["x"], p, sol["lam_g"])
+    return float(np.linalg.eigvalsh(np.array(H))[0])
+
+
+def test_gap_penalty_makes_the_sqp_hessian_positive_definite(plant, monkeypatch):
+    """At a stress-test state (filling 0.48 above its band, hardness 1.2) the Lagrangian's Hessian is
+    indefinite (the filling dynamics' curvature at stage 1, about -500 in the scaled objective); with the
+    shooting-gap penalty mu |dyn|^2 / 2 (mu = SQP_GAP_PENALTY) it is positive definite, as Finsler's lemma
+    says for mu above that curvature. Margin: the smallest eigenvalue must be > 0 with the penalty and
+    < -100 without it (so the test fails if either the problem or the convexification changes)."""
+    import mpc.nmpc as nm
+
+    wc = plant.critical_speed_rad_s
+    st = {"speed_rad_s": 0.7095 * wc, "filling_fraction": 0.4832, "hardness": 1.198, "liner_state": 0.0114,
+          "feed_kg_s": 49.1}
+    with_penalty = _lagrangian_hessian_min_eig(NMPC(plant, NMPCSettings(horizon=20, solver="sqp")), st)
+    monkeypatch.setattr(nm, "SQP_GAP_PENALTY", 0.0)
+    without = _lagrangian_hessian_min_eig(NMPC(plant, NMPCSettings(horizon=20, solver="sqp")), st)
+    assert without < -100.0, without
+    assert with_penalty > 0.0, with_penalty
+
+
+def test_sqp_alone_solves_a_stressed_transient(plant):
+    """From an extreme start (speed 0.93 of critical, outside the 0.60-0.90 band; filling 0.50 above its
+    band; hard ore) the SQP alone, without the IPOPT rescue, solves every step of a 10-minute closed loop
+    with the EKF. With CasADi's diagonal regularisation it ran out of 100 iterations on such transients
+    (9.7 % of the stress test's steps); exact-Hessian steps need 3-9."""
+    from mpc import EKF, Disturbances, MillSimulator, ReducedDrive, run_closed_loop
+    from mpc.sim import truth_plant
+
+    wc = plant.critical_speed_rad_s
+    ctl = NMPC(plant, NMPCSettings(horizon=20, solver="sqp", rescue_with_ipopt=False))
+    sim = MillSimulator(plant, drive=ReducedDrive(truth_plant(plant)), speed_rad_s=0.93 * wc,
+                        filling_fraction=0.50, hardness=1.3, liner_state=0.4)
+    ekf = EKF(plant)
+    ekf.reset(filling0=0.40, hardness0=1.0)
+    rng = np.random.default_rng(100003)
+    k = run_closed_loop(ctl, sim, ekf, Disturbances.random(rng, 600.0), 600.0, 30.0, seed=3).kpis
+    assert k["primary_solver_failures"] == 0 and k["fallbacks"] == 0 and k["hard_limit_violations"] == 0, k
 
 
 @pytest.mark.skipif(__import__("shutil").which("gcc") is None, reason="needs gcc")
