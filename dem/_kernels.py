@@ -414,7 +414,7 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                    nb_start, nb_j, nb_hist,
                    law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
                    liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex,
-                   bin_start, bin_items, r_inner_min, theta, omega_drum,
+                   bin_start, bin_items, bin_rmin, r_inner_min, theta, omega_drum,
                    wall_seg, wall_hist, wall_hist_new, seg_t, aw_t, finnie_k, kind,
                    cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps, want_energy, diag,
                    fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, kick_half_dt, drift_dt,
@@ -431,7 +431,8 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
     accumulators below), which
     are then summed, so the result does not depend on thread timing. (Scratch arrays come from the
     caller: numba would hoist an allocation out of the parallel loop and the threads would share it.) Pair tables ``ystar, gstar, cdamp, mu, mu_r`` are (n_mat, n_mat); the liner uses row
-    ``liner_mat``. ``coord`` receives the number of contacts of each particle; ``free_steps`` counts, per
+    ``liner_mat``. ``bin_rmin[b]`` bounds from below the distance from the axis to the segments of
+    angular bin ``b``. ``coord`` receives the number of contacts of each particle; ``free_steps`` counts, per
     particle, the steps since its last contact (0 while in contact).
 
     Per-thread accumulators, summed by the caller when read: ``seg_t[t, 0]`` shear work [J] per liner
@@ -592,18 +593,28 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                 b = nbins - 1
             # 1. candidate contacts with the segments of this angular bin
             nc = 0
-            for q in range(bin_start[b], bin_start[b + 1]):
+            if rr < bin_rmin[b] - ri:
+                # no segment of the bin comes within r of the centre (``bin_rmin``: a lower bound of the
+                # distance from the axis to the bin's segments): nothing to test, as for nc = 0
+                n_scan = 0
+            else:
+                n_scan = bin_start[b + 1] - bin_start[b]
+            for q in range(bin_start[b], bin_start[b] + n_scan):
                 sidx = bin_items[q]
                 ax = seg_a[sidx, 0]
                 ay = seg_a[sidx, 1]
+                snx = seg_n[sidx, 0]
+                sny = seg_n[sidx, 1]
+                dist = (px - ax) * snx + (py - ay) * sny         # signed, positive on the free side
+                # neither the face nor its end corner (on the face's line, so at least |dist| away) can
+                # be within r; the 1e-9 m keeps this test conservative against round-off
+                if dist >= ri + 1e-9 or dist <= -ri - 1e-9:
+                    continue
                 ex = seg_b[sidx, 0] - ax
                 ey = seg_b[sidx, 1] - ay
                 L = seg_len[sidx]
                 t = ((px - ax) * ex + (py - ay) * ey) / (L * L)
                 if t > 0.0 and t < 1.0:
-                    snx = seg_n[sidx, 0]
-                    sny = seg_n[sidx, 1]
-                    dist = (px - ax) * snx + (py - ay) * sny     # signed, positive on the free side
                     # a face acts only on centres on its free side: behind it the overlap would be >= r,
                     # beyond any admissible numerics.overlap_limit (< 1), and the plane there is most
                     # likely the back of a sliver thinner than the overlap (a worn liner), whose front
@@ -986,7 +997,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
               pos_ref, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,
               cell_of, cell_count, cell_first, cell_items,
               law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
-              liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
+              liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin,
               r_inner_min, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t,
               aw_t, finnie_k, kind, cls, spec_t, cspec_t, spec_par, coord, free_steps, free_min_steps,
               sample_every, sample_out, angle_hist, r_ann_in, r_ann_out,
@@ -1046,7 +1057,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
         compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                        nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
                        liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
-                       r_inner_min, theta, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t, aw_t,
+                       bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t, aw_t,
                        finnie_k, kind, cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps,
                        is_sample, diag, fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, half_dt,
                        drift_dt, zimage, pos_ref, disp_buf)

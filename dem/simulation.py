@@ -247,6 +247,15 @@ class Simulation:
         margin = 1.05 * math.asin(min(1.0, rmax_p / max(self.r_inner_min - rmax_p, 1e-12)))
         nbins = max(64, profile.n_segments)
         self.bin_start, self.bin_items = K.bin_segments(self.seg_a, self.seg_b, nbins, margin)
+        # per bin, a lower bound of the distance from the axis to its segments (the kernel skips the bin's
+        # segments for a particle farther inside than its radius); 1e-9 relative below for round-off
+        e = self.seg_b - self.seg_a
+        t = np.clip(-(self.seg_a * e).sum(axis=1) / self.seg_len ** 2, 0.0, 1.0)
+        p = self.seg_a + t[:, None] * e
+        seg_rmin = np.hypot(p[:, 0], p[:, 1])
+        self.bin_rmin = np.array([seg_rmin[self.bin_items[self.bin_start[k]:self.bin_start[k + 1]]].min()
+                                  if self.bin_start[k + 1] > self.bin_start[k] else np.inf
+                                  for k in range(nbins)]) * (1.0 - 1e-9)
         self.seg_t = np.zeros((self.nthreads, 2, profile.n_segments))
         if hasattr(self, "wall_seg"):
             # segment indices of the old profile mean nothing on the new one: liner contacts restart
@@ -292,7 +301,8 @@ class Simulation:
                          self.case.slice_length_m, self.gravity, self.nb_start, self.nb_j, self.nb_hist,
                          self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.cdamp, self.mu,
                          self.mu_r, self.liner_mat, self.seg_a, self.seg_b, self.seg_n, self.seg_len,
-                         self.vertex_convex, self.bin_start, self.bin_items, self.r_inner_min, self.state[0],
+                         self.vertex_convex, self.bin_start, self.bin_items, self.bin_rmin, self.r_inner_min,
+                         self.state[0],
                          omega, self.wall_seg, self.wall_hist, self.wall_hist_new, np.zeros_like(self.seg_t),
                          np.zeros_like(self.aw_t), self.finnie_k, self.kind, self.classes, self.spec_t, self.cspec_t,
                          self.spec_par, 0.0, self.force, self.torque, self.coord, np.zeros_like(self.free_steps),
@@ -335,7 +345,7 @@ class Simulation:
                         self.nb_hist_b, self.cell_of, self.cell_count, self.cell_first, self.cell_items,
                         self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.cdamp, self.mu, self.mu_r,
                         self.liner_mat, self.seg_a, self.seg_b, self.seg_n, self.seg_len, self.vertex_convex,
-                        self.bin_start, self.bin_items, self.r_inner_min, float(omega_drum_rad_s),
+                        self.bin_start, self.bin_items, self.bin_rmin, self.r_inner_min, float(omega_drum_rad_s),
                         self.wall_seg, self.wall_hist, self.wall_hist_new, self.seg_t,
                         self.aw_t, self.finnie_k, self.kind, self.classes, self.spec_t, self.cspec_t, self.spec_par,
                         self.coord,
