@@ -178,10 +178,36 @@ def _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_firs
     return k - k0
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _sort_and_carry(i, row0, row1, new_j, new_hist, old_start, old_j, old_hist, nh):
+    """Sort row i (``new_j[row0:row1]``) by j and carry the contact history over from the old list."""
+    # sort the row by j (deterministic order, independent of the cell layout) ...
+    for p in range(row0 + 1, row1):
+        jj = new_j[p]
+        q = p - 1
+        while q >= row0 and new_j[q] > jj:
+            new_j[q + 1] = new_j[q]
+            q -= 1
+        new_j[q + 1] = jj
+    # ... and carry the contact history over from the old row (also sorted): a merge
+    m = old_start[i]
+    m_end = old_start[i + 1]
+    for p in range(row0, row1):
+        jj = new_j[p]
+        while m < m_end and old_j[m] < jj:
+            m += 1
+        if m < m_end and old_j[m] == jj:
+            for hc in range(nh):
+                new_hist[p, hc] = old_hist[m, hc]
+        else:
+            for hc in range(nh):
+                new_hist[p, hc] = 0.0
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def build_neighbours(pos, radius, length, box_half, skin, cell_size,
                      old_start, old_j, old_hist, new_start, new_j, new_hist,
-                     cell_of, cell_count, cell_first, cell_items):
+                     cell_of, cell_count, cell_first, cell_items, serial=False):
     """Half Verlet list (j > i) of pairs closer than r_i + r_j + skin, built from a cell list.
 
     The particles are sorted into cells serially (a counting sort, O(N)); the pair search runs in
@@ -189,7 +215,8 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
     the list is the same for any number of threads. Each row is sorted by j, and the tangential history
     of pairs present in the old list is carried over by a merge with the old (sorted) row. Returns the
     number of pairs, or -(pairs needed) when ``new_j`` is too small (nothing usable is written then).
-    ``new_start`` doubles as the per-row count of the first pass.
+    ``new_start`` doubles as the per-row count of the first pass. With ``serial`` (one thread) the rows
+    are searched once, in order, straight into place: the same list without the counting pass.
     """
     n = pos.shape[0]
     ncx = cell_count.shape[0]
@@ -231,6 +258,20 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
     zhi = 1 if ncz >= 2 else 0
     half = 0.5 * length
     cap = new_j.shape[0]
+    if serial:
+        # one thread: each row is found once, straight into its place (the same list as below)
+        k = 0
+        for i in range(n):
+            new_start[i] = k
+            cnt = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
+                            zlo, zhi, new_j, k, cap)
+            if k + cnt <= cap:
+                _sort_and_carry(i, k, k + cnt, new_j, new_hist, old_start, old_j, old_hist, nh)
+            k += cnt
+        new_start[n] = k
+        if k > cap:
+            return -k
+        return k
     # pass 1: pairs per row
     for i in prange(n):
         new_start[i + 1] = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first,
@@ -247,27 +288,7 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
         row1 = new_start[i + 1]
         _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
                   zlo, zhi, new_j, row0, row1)
-        # sort the row by j (deterministic order, independent of the cell layout) ...
-        for p in range(row0 + 1, row1):
-            jj = new_j[p]
-            q = p - 1
-            while q >= row0 and new_j[q] > jj:
-                new_j[q + 1] = new_j[q]
-                q -= 1
-            new_j[q + 1] = jj
-        # ... and carry the contact history over from the old row (also sorted): a merge
-        m = old_start[i]
-        m_end = old_start[i + 1]
-        for p in range(row0, row1):
-            jj = new_j[p]
-            while m < m_end and old_j[m] < jj:
-                m += 1
-            if m < m_end and old_j[m] == jj:
-                for hc in range(nh):
-                    new_hist[p, hc] = old_hist[m, hc]
-            else:
-                for hc in range(nh):
-                    new_hist[p, hc] = 0.0
+        _sort_and_carry(i, row0, row1, new_j, new_hist, old_start, old_j, old_hist, nh)
     return k
 
 
@@ -1034,7 +1055,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
         if disp2 > skin_half_sq:
             npairs = build_neighbours(pos, radius, length, box_half, skin, cell_size,
                                       nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,
-                                      cell_of, cell_count, cell_first, cell_items)
+                                      cell_of, cell_count, cell_first, cell_items, fbuf.shape[0] == 1)
             if npairs < 0:
                 # undo this step's drift and kick so that the caller can grow the list and go on
                 drift(pos, vel, -dt, length, zimage)

@@ -17,7 +17,7 @@ def brute_pairs(pos, radius, length, skin):
     return set(zip(i.tolist(), j.tolist()))
 
 
-def build(pos, radius, length, skin, old=None, threads=1, cols=3):
+def build(pos, radius, length, skin, old=None, threads=1, cols=3, serial=False):
     n = len(pos)
     cell = 2 * radius.max() + skin
     box_half = 0.2
@@ -30,7 +30,7 @@ def build(pos, radius, length, skin, old=None, threads=1, cols=3):
     new = (np.zeros(n + 1, np.int64), np.zeros(cap, np.int32), np.zeros((cap, cols)))
     numba.set_num_threads(threads)
     k = K.build_neighbours(pos, radius, length, box_half, skin, cell, old_start, old_j, old_h, *new,
-                           np.zeros((n, 3), np.int32), cc, np.zeros_like(cc), np.zeros(n, np.int32))
+                           np.zeros((n, 3), np.int32), cc, np.zeros_like(cc), np.zeros(n, np.int32), serial)
     numba.set_num_threads(1)
     return k, new
 
@@ -51,6 +51,9 @@ def test_half_list_is_exact_and_thread_independent(length):
     if numba.config.NUMBA_NUM_THREADS >= 2:
         k2, (s2, j2, _) = build(pos, radius, length, skin, threads=2)
         assert k2 == k1 and np.array_equal(s1, s2) and np.array_equal(j1[:k1], j2[:k1])
+    # the one-pass serial build gives the same list
+    ks, (ss, js, _) = build(pos, radius, length, skin, serial=True)
+    assert ks == k1 and np.array_equal(s1, ss) and np.array_equal(j1[:k1], js[:k1])
 
 
 def test_history_follows_the_pair_and_a_small_list_is_reported():
@@ -76,7 +79,12 @@ def test_history_follows_the_pair_and_a_small_list_is_reported():
                 assert not h2[p].any()
     # a list too small: the number needed comes back negative
     cap = k2 // 2
-    kk = K.build_neighbours(pos2, radius, length, 0.2, 0.001, 0.013, s, j, h, np.zeros(n + 1, np.int64),
-                            np.zeros(cap, np.int32), np.zeros((cap, 3)), np.zeros((n, 3), np.int32),
-                            np.zeros((30, 30, 3), np.int32), np.zeros((30, 30, 3), np.int32), np.zeros(n, np.int32))
-    assert kk == -k2
+    for serial in (False, True):
+        kk = K.build_neighbours(pos2, radius, length, 0.2, 0.001, 0.013, s, j, h, np.zeros(n + 1, np.int64),
+                                np.zeros(cap, np.int32), np.zeros((cap, 3)), np.zeros((n, 3), np.int32),
+                                np.zeros((30, 30, 3), np.int32), np.zeros((30, 30, 3), np.int32),
+                                np.zeros(n, np.int32), serial)
+        assert kk == -k2
+    # the serial build carries the history over exactly as the parallel one
+    k3, (s3, j3, h3) = build(pos2, radius, length, 0.001, old=(s, j, h), serial=True)
+    assert k3 == k2 and np.array_equal(s3, s2) and np.array_equal(j3[:k2], j2[:k2]) and np.array_equal(h3[:k2], h2[:k2])
