@@ -312,15 +312,15 @@ def _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, c
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
-             ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, ieff, dt, hist, hrow, out):
+             ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, ieff, dt, h0, h1, h2):
     """Forces of one contact. n points from the partner to particle i; vr is the velocity of i
-    relative to the partner at the contact point, wr the relative angular velocity.
+    relative to the partner at the contact point, wr the relative angular velocity, h the stored
+    tangential spring.
 
-    Writes out[0:3] force on i, out[3:6] rolling torque on i, out[6] elastic energy, out[7] shear
-    power |Ft . vt|, out[8] normal damping power; adds the contact's normal and tangential energy losses
-    to its energy columns.
-    Updates the
-    tangential history ``hist[hrow]`` in place.
+    Returns (fn, force on i (3), rolling torque on i (3), elastic energy, shear power |Ft . vt|, normal
+    damping power, Ft . vt, new tangential spring (3)). Scalars only: an array argument of an inlined
+    function costs a reference count increment and decrement (atomic) per call, and an output array
+    that may alias the force buffers keeps its values out of registers.
     """
     kn, gn, kt, gt = _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, cdamp)
     vn = vrx * nx + vry * ny + vrz * nz
@@ -329,9 +329,6 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
     vty = vry - vn * ny
     vtz = vrz - vn * nz
     # rotate the stored history onto the current tangent plane, keeping its length
-    h0 = hist[hrow, 0]
-    h1 = hist[hrow, 1]
-    h2 = hist[hrow, 2]
     hn = h0 * nx + h1 * ny + h2 * nz
     if hn != 0.0:
         old = h0 * h0 + h1 * h1 + h2 * h2
@@ -363,16 +360,10 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
             h0 = -ftx / kt
             h1 = -fty / kt
             h2 = -ftz / kt
-    hist[hrow, 0] = h0
-    hist[hrow, 1] = h1
-    hist[hrow, 2] = h2
-    out[0] = fn * nx + ftx
-    out[1] = fn * ny + fty
-    out[2] = fn * nz + ftz
     # rolling resistance (constant directional torque), about the tangent plane only
-    out[3] = 0.0
-    out[4] = 0.0
-    out[5] = 0.0
+    trx = 0.0
+    try_ = 0.0
+    trz = 0.0
     if mu_r > 0.0:
         wn = wrx * nx + wry * ny + wrz * nz
         rx = wrx - wn * nx
@@ -384,22 +375,18 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
             tcap = ieff * wmag / dt                # never reverse the rolling in one step
             if tmag > tcap:
                 tmag = tcap
-            out[3] = -tmag * rx / wmag
-            out[4] = -tmag * ry / wmag
-            out[5] = -tmag * rz / wmag
-    out[7] = abs(ftx * vtx + fty * vty + ftz * vtz)   # frictional (shear) power [W]
-    out[8] = gn * vn * vn                             # power dissipated by the normal dashpot [W]
-    # energy taken from the relative motion: normal = dashpot work (the spring returns its energy by the
-    # end of the contact); tangential = signed work of Ft, which includes whatever the spring still
-    # holds when the contact ends (that energy is dropped with the history, so it is lost as well)
-    if hist.shape[1] > H_ET:
-        hist[hrow, H_EN] += out[8] * dt
-        hist[hrow, H_ET] -= (ftx * vtx + fty * vty + ftz * vtz) * dt
+            trx = -tmag * rx / wmag
+            try_ = -tmag * ry / wmag
+            trz = -tmag * rz / wmag
+    ftv = ftx * vtx + fty * vty + ftz * vtz
+    p_shear = abs(ftv)                             # frictional (shear) power [W]
+    p_damp = gn * vn * vn                          # power dissipated by the normal dashpot [W]
     if law == LAW_HERTZ:
-        out[6] = 0.4 * kn * delta * delta          # U = 8/15 Y* sqrt(R*) d^(5/2) = 2/5 kn d^2
+        e_el = 0.4 * kn * delta * delta            # U = 8/15 Y* sqrt(R*) d^(5/2) = 2/5 kn d^2
     else:
-        out[6] = 0.5 * kn * delta * delta
-    return fn
+        e_el = 0.5 * kn * delta * delta
+    return (fn, fn * nx + ftx, fn * ny + fty, fn * nz + ftz, trx, try_, trz, e_el, p_shear, p_damp, ftv,
+            h0, h1, h2)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -428,6 +415,108 @@ def _record_collision(spec, class_spec, spec_par, ptype, e_n, e_t, mass_ref, cls
             if comp == 2 and q == 1:
                 class_spec[cls_ref, 0, b] += 1.0
                 class_spec[cls_ref, 1, b] += e
+
+
+@njit(cache=True, error_model="numpy")
+def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length, nb_start, nb_j, nb_hist,
+                 law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, dt, want_energy, spec, class_spec, spec_par,
+                 F, C):
+    """Particle–particle forces of the rows ``lo:hi`` of the half list, added to the block's buffers
+    ``F`` (force, torque) and ``C`` (contacts); returns (contacts, largest overlap / smaller radius,
+    elastic energy). A function of its own, not inlined, so that the compiler allocates the registers of
+    this loop alone (inside the parallel body of compute_forces it spilled most of its values)."""
+    half = 0.5 * length
+    nh = nb_hist.shape[1]
+    max_ov = 0.0
+    n_pp = 0
+    e_el = 0.0
+    # indices as unsigned integers: no test for negative (wrap-around) indices at each access
+    for i_ in range(lo, hi):
+        i = np.uint64(i_)
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        ri = radius[i]
+        mi = np.uint64(mat[i])
+        for k_ in range(nb_start[i], nb_start[i + np.uint64(1)]):
+            k = np.uint64(k_)
+            j = np.uint64(nb_j[k])
+            dx = xi - pos[j, 0]
+            dy = yi - pos[j, 1]
+            dz = _min_image(zi - pos[j, 2], length, half)
+            rj = radius[j]
+            rsum = ri + rj
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 >= rsum * rsum:
+                if nh > H_ET and (nb_hist[k, H_EN] > 0.0 or nb_hist[k, H_ET] > 0.0):
+                    kk = kind[i] + kind[j]
+                    ref = i if mass[i] < mass[j] else j
+                    if kk == 1:
+                        ref = i if kind[i] == 1 else j                # the rock of a ball-rock pair
+                    _record_collision(spec, class_spec, spec_par, kk, nb_hist[k, H_EN], nb_hist[k, H_ET],
+                                      mass[ref], cls[ref])
+                for c in range(nh):
+                    nb_hist[k, c] = 0.0
+                continue
+            d = math.sqrt(d2)
+            delta = rsum - d
+            inv = 1.0 / d
+            nx = dx * inv
+            ny = dy * inv
+            nz = dz * inv
+            # lever arms to the contact point
+            ai = ri - 0.5 * delta
+            aj = rj - 0.5 * delta
+            # v_rel = v_i + w_i x (-ai n) - v_j - w_j x (aj n)
+            cwx = -(ai * (omg[i, 1] * nz - omg[i, 2] * ny) + aj * (omg[j, 1] * nz - omg[j, 2] * ny))
+            cwy = -(ai * (omg[i, 2] * nx - omg[i, 0] * nz) + aj * (omg[j, 2] * nx - omg[j, 0] * nz))
+            cwz = -(ai * (omg[i, 0] * ny - omg[i, 1] * nx) + aj * (omg[j, 0] * ny - omg[j, 1] * nx))
+            vrx = vel[i, 0] - vel[j, 0] + cwx
+            vry = vel[i, 1] - vel[j, 1] + cwy
+            vrz = vel[i, 2] - vel[j, 2] + cwz
+            mj = np.uint64(mat[j])
+            rstar = ri * rj / rsum
+            mstar = mass[i] * mass[j] / (mass[i] + mass[j])
+            ieff = inertia[i] * inertia[j] / (inertia[i] + inertia[j])
+            fn, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
+                law, delta, nx, ny, nz, vrx, vry, vrz,
+                omg[i, 0] - omg[j, 0], omg[i, 1] - omg[j, 1], omg[i, 2] - omg[j, 2],
+                rstar, mstar, ystar[mi, mj], gstar[mi, mj], kn_lin, kt_lin, cdamp[mi, mj],
+                mu[mi, mj], mu_r[mi, mj], ieff, dt, nb_hist[k, 0], nb_hist[k, 1], nb_hist[k, 2])
+            nb_hist[k, 0] = h0
+            nb_hist[k, 1] = h1
+            nb_hist[k, 2] = h2
+            if nh > H_ET:
+                # energy taken from the relative motion: normal = dashpot work (the spring returns its
+                # energy by the end of the contact); tangential = signed work of Ft, which includes
+                # whatever the spring still holds when the contact ends (dropped with the history)
+                nb_hist[k, H_EN] += p_dm * dt
+                nb_hist[k, H_ET] -= ftv * dt
+            F[i, 0] += fx
+            F[i, 1] += fy
+            F[i, 2] += fz
+            F[j, 0] -= fx
+            F[j, 1] -= fy
+            F[j, 2] -= fz
+            # torque of the tangential force: (-ai n) x F on i, (aj n) x (-F) on j
+            tx = ny * fz - nz * fy
+            ty = nz * fx - nx * fz
+            tz = nx * fy - ny * fx
+            F[i, 3] += -ai * tx + trx
+            F[i, 4] += -ai * ty + try_
+            F[i, 5] += -ai * tz + trz
+            F[j, 3] += -aj * tx - trx
+            F[j, 4] += -aj * ty - try_
+            F[j, 5] += -aj * tz - trz
+            C[i] += 1
+            C[j] += 1
+            n_pp += 1
+            rmin = ri if ri < rj else rj
+            if delta / rmin > max_ov:
+                max_ov = delta / rmin
+            if want_energy:
+                e_el += e_c
+    return n_pp, max_ov, e_el
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -497,89 +586,12 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
         spec = spec_t[th]
         class_spec = cspec_t[th]
         angle_wear = aw_t[th]
-        out = scr[th, 0:9]
         torque_drum = 0.0
-        max_ov = 0.0
-        n_pp = 0
         n_pw = 0
-        e_el = 0.0
         # ---------------- particle–particle ----------------
-        for i in range(lo, hi):
-            xi = pos[i, 0]
-            yi = pos[i, 1]
-            zi = pos[i, 2]
-            ri = radius[i]
-            mi = mat[i]
-            for k in range(nb_start[i], nb_start[i + 1]):
-                j = nb_j[k]
-                dx = xi - pos[j, 0]
-                dy = yi - pos[j, 1]
-                dz = _min_image(zi - pos[j, 2], length, half)
-                rj = radius[j]
-                rsum = ri + rj
-                d2 = dx * dx + dy * dy + dz * dz
-                if d2 >= rsum * rsum:
-                    if nh > H_ET and (nb_hist[k, H_EN] > 0.0 or nb_hist[k, H_ET] > 0.0):
-                        kk = kind[i] + kind[j]
-                        ref = i if mass[i] < mass[j] else j
-                        if kk == 1:
-                            ref = i if kind[i] == 1 else j                # the rock of a ball-rock pair
-                        _record_collision(spec, class_spec, spec_par, kk, nb_hist[k, H_EN], nb_hist[k, H_ET],
-                                          mass[ref], cls[ref])
-                    for c in range(nh):
-                        nb_hist[k, c] = 0.0
-                    continue
-                d = math.sqrt(d2)
-                delta = rsum - d
-                inv = 1.0 / d
-                nx = dx * inv
-                ny = dy * inv
-                nz = dz * inv
-                # lever arms to the contact point
-                ai = ri - 0.5 * delta
-                aj = rj - 0.5 * delta
-                # v_rel = v_i + w_i x (-ai n) - v_j - w_j x (aj n)
-                cwx = -(ai * (omg[i, 1] * nz - omg[i, 2] * ny) + aj * (omg[j, 1] * nz - omg[j, 2] * ny))
-                cwy = -(ai * (omg[i, 2] * nx - omg[i, 0] * nz) + aj * (omg[j, 2] * nx - omg[j, 0] * nz))
-                cwz = -(ai * (omg[i, 0] * ny - omg[i, 1] * nx) + aj * (omg[j, 0] * ny - omg[j, 1] * nx))
-                vrx = vel[i, 0] - vel[j, 0] + cwx
-                vry = vel[i, 1] - vel[j, 1] + cwy
-                vrz = vel[i, 2] - vel[j, 2] + cwz
-                mj = mat[j]
-                rstar = ri * rj / rsum
-                mstar = mass[i] * mass[j] / (mass[i] + mass[j])
-                ieff = inertia[i] * inertia[j] / (inertia[i] + inertia[j])
-                _contact(law, delta, nx, ny, nz, vrx, vry, vrz,
-                         omg[i, 0] - omg[j, 0], omg[i, 1] - omg[j, 1], omg[i, 2] - omg[j, 2],
-                         rstar, mstar, ystar[mi, mj], gstar[mi, mj], kn_lin, kt_lin, cdamp[mi, mj],
-                         mu[mi, mj], mu_r[mi, mj], ieff, dt, nb_hist, k, out)
-                fx = out[0]
-                fy = out[1]
-                fz = out[2]
-                F[i, 0] += fx
-                F[i, 1] += fy
-                F[i, 2] += fz
-                F[j, 0] -= fx
-                F[j, 1] -= fy
-                F[j, 2] -= fz
-                # torque of the tangential force: (-ai n) x F on i, (aj n) x (-F) on j
-                tx = ny * fz - nz * fy
-                ty = nz * fx - nx * fz
-                tz = nx * fy - ny * fx
-                F[i, 3] += -ai * tx + out[3]
-                F[i, 4] += -ai * ty + out[4]
-                F[i, 5] += -ai * tz + out[5]
-                F[j, 3] += -aj * tx - out[3]
-                F[j, 4] += -aj * ty - out[4]
-                F[j, 5] += -aj * tz - out[5]
-                C[i] += 1
-                C[j] += 1
-                n_pp += 1
-                rmin = ri if ri < rj else rj
-                if delta / rmin > max_ov:
-                    max_ov = delta / rmin
-                if want_energy:
-                    e_el += out[6]
+        n_pp, max_ov, e_el = _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length,
+                                          nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu,
+                                          mu_r, dt, want_energy, spec, class_spec, spec_par, F, C)
         # ---------------- particle–liner ----------------
         ct = math.cos(theta)
         st = math.sin(theta)
@@ -737,29 +749,32 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                 vrz = vel[i, 2] + cwz
                 mi = mat[i]
                 vn_w = vrx * nx + vry * ny                   # negative while approaching the liner
-                fn_w = _contact(law, delta, nx, ny, 0.0, vrx, vry, vrz,
-                         omg[i, 0], omg[i, 1], omg[i, 2] - omega_drum,
-                         ri, mass[i], ystar[mi, liner_mat], gstar[mi, liner_mat], kn_lin, kt_lin,
-                         cdamp[mi, liner_mat], mu[mi, liner_mat], mu_r[mi, liner_mat], inertia[i],
-                         dt, wh, c, out)
-                fx = out[0]
-                fy = out[1]
-                fz = out[2]
+                fn_w, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
+                    law, delta, nx, ny, 0.0, vrx, vry, vrz, omg[i, 0], omg[i, 1], omg[i, 2] - omega_drum,
+                    ri, mass[i], ystar[mi, liner_mat], gstar[mi, liner_mat], kn_lin, kt_lin,
+                    cdamp[mi, liner_mat], mu[mi, liner_mat], mu_r[mi, liner_mat], inertia[i],
+                    dt, wh[c, 0], wh[c, 1], wh[c, 2])
+                wh[c, 0] = h0
+                wh[c, 1] = h1
+                wh[c, 2] = h2
+                if nh > H_ET:
+                    wh[c, H_EN] += p_dm * dt
+                    wh[c, H_ET] -= ftv * dt
                 F[i, 0] += fx
                 F[i, 1] += fy
                 F[i, 2] += fz
                 # (-a n) x F
-                F[i, 3] += -a * (ny * fz) + out[3]
-                F[i, 4] += a * (nx * fz) + out[4]
-                F[i, 5] += -a * (nx * fy - ny * fx) + out[5]
+                F[i, 3] += -a * (ny * fz) + trx
+                F[i, 4] += a * (nx * fz) + try_
+                F[i, 5] += -a * (nx * fy - ny * fx) + trz
                 # torque the drive must supply: (q x F_i)_z
                 torque_drum += qlx * fy - qly * fx
-                seg_t[th, 0, sidx] += out[7] * dt
+                seg_t[th, 0, sidx] += p_sh * dt
                 nwb = angle_wear.shape[1]
                 wb = int((math.atan2(qlx, -qly) + math.pi) / (2.0 * math.pi) * nwb)
                 if wb >= nwb:
                     wb = nwb - 1
-                angle_wear[0, wb] += out[7] * dt
+                angle_wear[0, wb] += p_sh * dt
                 if vn_w < 0.0 and fn_w > 0.0:
                     # Finnie: only the approach phase wears (seed 000 eq. 7); alpha from the surface plane
                     vmag = math.sqrt(vrx * vrx + vry * vry + vrz * vrz)
@@ -777,7 +792,7 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                 if delta / ri > max_ov:
                     max_ov = delta / ri
                 if want_energy:
-                    e_el += out[6]
+                    e_el += e_c
             # contacts of the last step that found no successor have ended
             for s in range(nslots):
                 if wall_seg[i, s] >= 0 and nh > H_ET:
