@@ -455,8 +455,13 @@ def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, l
                         ref = i if kind[i] == 1 else j                # the rock of a ball-rock pair
                     _record_collision(spec, class_spec, spec_par, kk, nb_hist[k, H_EN], nb_hist[k, H_ET],
                                       mass[ref], cls[ref])
-                for c in range(nh):
-                    nb_hist[k, c] = 0.0
+                # (column by column: a loop over the columns compiles to a call of memset per pair)
+                nb_hist[k, 0] = 0.0
+                nb_hist[k, 1] = 0.0
+                nb_hist[k, 2] = 0.0
+                if nh > H_ET:
+                    nb_hist[k, H_EN] = 0.0
+                    nb_hist[k, H_ET] = 0.0
                 continue
             d = math.sqrt(d2)
             delta = rsum - d
