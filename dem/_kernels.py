@@ -524,6 +524,230 @@ def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, l
     return n_pp, max_ov, e_el
 
 
+@njit(cache=True, error_model="numpy")
+def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh,
+                  law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, liner_mat,
+                  seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin, r_inner_min,
+                  theta, omega_drum, wall_seg, wall_hist, finnie_k, dt, want_energy, spec, class_spec, spec_par,
+                  seg_w, angle_wear, c_seg, c_del, c_geo, wh, F, C, max_ov, e_el):
+    """Particle–liner forces of particles ``lo:hi``, added to the block's buffers ``F`` and ``C`` and its
+    wear accumulators ``seg_w`` (per segment) and ``angle_wear``; scratch ``c_seg``, ``c_del``, ``c_geo``
+    (the candidate contacts) and ``wh`` (their new histories). Returns (drum torque, liner contacts,
+    largest overlap / radius and elastic energy, both carried on from ``max_ov`` and ``e_el``)."""
+    torque_drum = 0.0
+    n_pw = 0
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    nbins = bin_start.shape[0] - 1
+    two_pi = 2.0 * math.pi
+    nslots = wall_seg.shape[1]
+    nseg = seg_a.shape[0]
+    for i_ in range(lo, hi):
+        i = np.uint64(i_)                  # unsigned: no wrap-around test per access
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ri = radius[i]
+        rr = math.sqrt(xi * xi + yi * yi)
+        if rr < r_inner_min - ri:
+            for s in range(nslots):
+                if wall_seg[i, s] >= 0 and nh > H_ET:
+                    _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
+                                      wall_hist[i, s, H_ET], mass[i], cls[i])
+                wall_seg[i, s] = -1
+            continue
+        # position in the drum frame (rotate by -theta)
+        px = ct * xi + st * yi
+        py = -st * xi + ct * yi
+        phi = math.atan2(py, px)
+        if phi < 0.0:
+            phi += two_pi
+        b = int(phi / two_pi * nbins)
+        if b >= nbins:
+            b = nbins - 1
+        # 1. candidate contacts with the segments of this angular bin
+        nc = 0
+        if rr < bin_rmin[b] - ri:
+            # no segment of the bin comes within r of the centre (``bin_rmin``: a lower bound of the
+            # distance from the axis to the bin's segments): nothing to test, as for nc = 0
+            n_scan = 0
+        else:
+            n_scan = bin_start[b + 1] - bin_start[b]
+        for q in range(bin_start[b], bin_start[b] + n_scan):
+            sidx = bin_items[q]
+            ax = seg_a[sidx, 0]
+            ay = seg_a[sidx, 1]
+            snx = seg_n[sidx, 0]
+            sny = seg_n[sidx, 1]
+            dist = (px - ax) * snx + (py - ay) * sny         # signed, positive on the free side
+            # neither the face nor its end corner (on the face's line, so at least |dist| away) can
+            # be within r; the 1e-9 m keeps this test conservative against round-off
+            if dist >= ri + 1e-9 or dist <= -ri - 1e-9:
+                continue
+            ex = seg_b[sidx, 0] - ax
+            ey = seg_b[sidx, 1] - ay
+            L = seg_len[sidx]
+            t = ((px - ax) * ex + (py - ay) * ey) / (L * L)
+            if t > 0.0 and t < 1.0:
+                # a face acts only on centres on its free side: behind it the overlap would be >= r,
+                # beyond any admissible numerics.overlap_limit (< 1), and the plane there is most
+                # likely the back of a sliver thinner than the overlap (a worn liner), whose front
+                # face holds the particle; counting it pushed particles through (delta ~2 r)
+                if dist >= ri or dist <= 0.0:
+                    continue
+                delta = ri - dist
+                cnx = snx
+                cny = sny
+                qx = ax + t * ex
+                qy = ay + t * ey
+            else:
+                # a particle-convex corner (lifter edge) is owned by the segment that ends there,
+                # and counts only when the particle lies beyond both of its segments
+                if t <= 0.0:
+                    continue
+                nxt = sidx + 1
+                if nxt == nseg:
+                    nxt = 0
+                if not vertex_convex[nxt]:
+                    continue
+                bx = seg_b[sidx, 0]
+                by = seg_b[sidx, 1]
+                ex2 = seg_b[nxt, 0] - bx
+                ey2 = seg_b[nxt, 1] - by
+                if (px - bx) * ex2 + (py - by) * ey2 > 0.0:
+                    continue
+                ddx = px - bx
+                ddy = py - by
+                dist = math.sqrt(ddx * ddx + ddy * ddy)
+                if dist >= ri or dist == 0.0:
+                    continue
+                delta = ri - dist
+                cnx = ddx / dist
+                cny = ddy / dist
+                qx = bx
+                qy = by
+            # 2. two faces of a nearly flat joint (polygonal shell) are one contact: keep the deeper,
+            #    so the force magnitude stays continuous across the joint and is not doubled
+            merged = False
+            for c in range(nc):
+                if c_geo[c, 0] * cnx + c_geo[c, 1] * cny > COPLANAR_COS:
+                    if delta > c_del[c]:
+                        c_seg[c] = sidx
+                        c_del[c] = delta
+                        c_geo[c, 0] = cnx
+                        c_geo[c, 1] = cny
+                        c_geo[c, 2] = qx
+                        c_geo[c, 3] = qy
+                    merged = True
+                    break
+            if merged or nc >= nslots:
+                continue
+            c_seg[nc] = sidx
+            c_del[nc] = delta
+            c_geo[nc, 0] = cnx
+            c_geo[nc, 1] = cny
+            c_geo[nc, 2] = qx
+            c_geo[nc, 3] = qy
+            nc += 1
+        # 3. forces, with the tangential history of the same segment, else of a neighbouring
+        #    segment (the contact slid over a joint), else a new contact
+        for c in range(nc):
+            sidx = c_seg[c]
+            delta = c_del[c]
+            slot = -1
+            for s in range(nslots):
+                if wall_seg[i, s] == sidx:
+                    slot = s
+                    break
+            if slot < 0:
+                for s in range(nslots):
+                    sg = wall_seg[i, s]
+                    if sg >= 0 and (sg == sidx - 1 or sg == sidx + 1 or
+                                    (sidx == 0 and sg == nseg - 1) or (sg == 0 and sidx == nseg - 1)):
+                        slot = s
+                        break
+            if slot >= 0:
+                for hc in range(nh):
+                    wh[c, hc] = wall_hist[i, slot, hc]
+                wall_seg[i, slot] = -2          # claimed
+            else:
+                for hc in range(nh):
+                    wh[c, hc] = 0.0
+            # back to the lab frame
+            cnx = c_geo[c, 0]
+            cny = c_geo[c, 1]
+            nx = ct * cnx - st * cny
+            ny = st * cnx + ct * cny
+            qlx = ct * c_geo[c, 2] - st * c_geo[c, 3]
+            qly = st * c_geo[c, 2] + ct * c_geo[c, 3]
+            # velocity of the particle relative to the wall (omega_drum z x q) at the contact point
+            a = ri - delta
+            cwx = a * omg[i, 2] * ny
+            cwy = -a * omg[i, 2] * nx
+            cwz = -a * (omg[i, 0] * ny - omg[i, 1] * nx)
+            vrx = vel[i, 0] + cwx + omega_drum * qly
+            vry = vel[i, 1] + cwy - omega_drum * qlx
+            vrz = vel[i, 2] + cwz
+            mi = np.uint64(mat[i])
+            vn_w = vrx * nx + vry * ny                   # negative while approaching the liner
+            fn_w, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
+                law, delta, nx, ny, 0.0, vrx, vry, vrz, omg[i, 0], omg[i, 1], omg[i, 2] - omega_drum,
+                ri, mass[i], ystar[mi, liner_mat], gstar[mi, liner_mat], kn_lin, kt_lin,
+                cdamp[mi, liner_mat], mu[mi, liner_mat], mu_r[mi, liner_mat], inertia[i],
+                dt, wh[c, 0], wh[c, 1], wh[c, 2])
+            wh[c, 0] = h0
+            wh[c, 1] = h1
+            wh[c, 2] = h2
+            if nh > H_ET:
+                wh[c, H_EN] += p_dm * dt
+                wh[c, H_ET] -= ftv * dt
+            F[i, 0] += fx
+            F[i, 1] += fy
+            F[i, 2] += fz
+            # (-a n) x F
+            F[i, 3] += -a * (ny * fz) + trx
+            F[i, 4] += a * (nx * fz) + try_
+            F[i, 5] += -a * (nx * fy - ny * fx) + trz
+            # torque the drive must supply: (q x F_i)_z
+            torque_drum += qlx * fy - qly * fx
+            seg_w[0, sidx] += p_sh * dt
+            nwb = angle_wear.shape[1]
+            wb = int((math.atan2(qlx, -qly) + math.pi) / (2.0 * math.pi) * nwb)
+            if wb >= nwb:
+                wb = nwb - 1
+            angle_wear[0, wb] += p_sh * dt
+            if vn_w < 0.0 and fn_w > 0.0:
+                # Finnie: only the approach phase wears (seed 000 eq. 7); alpha from the surface plane
+                vmag = math.sqrt(vrx * vrx + vry * vry + vrz * vrz)
+                sa = -vn_w / vmag
+                ca2 = 1.0 - sa * sa
+                fmag = math.sqrt(fx * fx + fy * fy + fz * fz)
+                if sa < finnie_k / 6.0 * math.sqrt(ca2) :                    # tan(alpha) <= K/6
+                    f_alpha = 2.0 * sa * math.sqrt(ca2) - 6.0 / finnie_k * sa * sa
+                else:
+                    f_alpha = finnie_k / 6.0 * ca2
+                seg_w[1, sidx] += -vn_w * fmag * f_alpha * dt
+                angle_wear[1, wb] += -vn_w * fmag * f_alpha * dt
+            C[i] += 1
+            n_pw += 1
+            if delta / ri > max_ov:
+                max_ov = delta / ri
+            if want_energy:
+                e_el += e_c
+        # contacts of the last step that found no successor have ended
+        for s in range(nslots):
+            if wall_seg[i, s] >= 0 and nh > H_ET:
+                _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
+                                  wall_hist[i, s, H_ET], mass[i], cls[i])
+        for s in range(nslots):
+            if s < nc:
+                wall_seg[i, s] = c_seg[s]
+                for hc in range(nh):
+                    wall_hist[i, s, hc] = wh[s, hc]
+            else:
+                wall_seg[i, s] = -1
+    return torque_drum, n_pw, max_ov, e_el
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                    nb_start, nb_j, nb_hist,
@@ -591,225 +815,18 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
         spec = spec_t[th]
         class_spec = cspec_t[th]
         angle_wear = aw_t[th]
-        torque_drum = 0.0
-        n_pw = 0
         # ---------------- particle–particle ----------------
         n_pp, max_ov, e_el = _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length,
                                           nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu,
                                           mu_r, dt, want_energy, spec, class_spec, spec_par, F, C)
         # ---------------- particle–liner ----------------
-        ct = math.cos(theta)
-        st = math.sin(theta)
-        nbins = bin_start.shape[0] - 1
-        two_pi = 2.0 * math.pi
         nslots = wall_seg.shape[1]
-        nseg = seg_a.shape[0]
-        c_seg = scr_i[th]
-        c_del = scr[th, 16:16 + nslots]
-        c_geo = scr_g[th]                  # normal (drum frame) and contact point (drum frame)
-        wh = wall_hist_new[th]             # the new liner-contact histories of the particle at hand
-        for i in range(lo, hi):
-            xi = pos[i, 0]
-            yi = pos[i, 1]
-            ri = radius[i]
-            rr = math.sqrt(xi * xi + yi * yi)
-            if rr < r_inner_min - ri:
-                for s in range(nslots):
-                    if wall_seg[i, s] >= 0 and nh > H_ET:
-                        _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
-                                          wall_hist[i, s, H_ET], mass[i], cls[i])
-                    wall_seg[i, s] = -1
-                continue
-            # position in the drum frame (rotate by -theta)
-            px = ct * xi + st * yi
-            py = -st * xi + ct * yi
-            phi = math.atan2(py, px)
-            if phi < 0.0:
-                phi += two_pi
-            b = int(phi / two_pi * nbins)
-            if b >= nbins:
-                b = nbins - 1
-            # 1. candidate contacts with the segments of this angular bin
-            nc = 0
-            if rr < bin_rmin[b] - ri:
-                # no segment of the bin comes within r of the centre (``bin_rmin``: a lower bound of the
-                # distance from the axis to the bin's segments): nothing to test, as for nc = 0
-                n_scan = 0
-            else:
-                n_scan = bin_start[b + 1] - bin_start[b]
-            for q in range(bin_start[b], bin_start[b] + n_scan):
-                sidx = bin_items[q]
-                ax = seg_a[sidx, 0]
-                ay = seg_a[sidx, 1]
-                snx = seg_n[sidx, 0]
-                sny = seg_n[sidx, 1]
-                dist = (px - ax) * snx + (py - ay) * sny         # signed, positive on the free side
-                # neither the face nor its end corner (on the face's line, so at least |dist| away) can
-                # be within r; the 1e-9 m keeps this test conservative against round-off
-                if dist >= ri + 1e-9 or dist <= -ri - 1e-9:
-                    continue
-                ex = seg_b[sidx, 0] - ax
-                ey = seg_b[sidx, 1] - ay
-                L = seg_len[sidx]
-                t = ((px - ax) * ex + (py - ay) * ey) / (L * L)
-                if t > 0.0 and t < 1.0:
-                    # a face acts only on centres on its free side: behind it the overlap would be >= r,
-                    # beyond any admissible numerics.overlap_limit (< 1), and the plane there is most
-                    # likely the back of a sliver thinner than the overlap (a worn liner), whose front
-                    # face holds the particle; counting it pushed particles through (delta ~2 r)
-                    if dist >= ri or dist <= 0.0:
-                        continue
-                    delta = ri - dist
-                    cnx = snx
-                    cny = sny
-                    qx = ax + t * ex
-                    qy = ay + t * ey
-                else:
-                    # a particle-convex corner (lifter edge) is owned by the segment that ends there,
-                    # and counts only when the particle lies beyond both of its segments
-                    if t <= 0.0:
-                        continue
-                    nxt = sidx + 1
-                    if nxt == nseg:
-                        nxt = 0
-                    if not vertex_convex[nxt]:
-                        continue
-                    bx = seg_b[sidx, 0]
-                    by = seg_b[sidx, 1]
-                    ex2 = seg_b[nxt, 0] - bx
-                    ey2 = seg_b[nxt, 1] - by
-                    if (px - bx) * ex2 + (py - by) * ey2 > 0.0:
-                        continue
-                    ddx = px - bx
-                    ddy = py - by
-                    dist = math.sqrt(ddx * ddx + ddy * ddy)
-                    if dist >= ri or dist == 0.0:
-                        continue
-                    delta = ri - dist
-                    cnx = ddx / dist
-                    cny = ddy / dist
-                    qx = bx
-                    qy = by
-                # 2. two faces of a nearly flat joint (polygonal shell) are one contact: keep the deeper,
-                #    so the force magnitude stays continuous across the joint and is not doubled
-                merged = False
-                for c in range(nc):
-                    if c_geo[c, 0] * cnx + c_geo[c, 1] * cny > COPLANAR_COS:
-                        if delta > c_del[c]:
-                            c_seg[c] = sidx
-                            c_del[c] = delta
-                            c_geo[c, 0] = cnx
-                            c_geo[c, 1] = cny
-                            c_geo[c, 2] = qx
-                            c_geo[c, 3] = qy
-                        merged = True
-                        break
-                if merged or nc >= nslots:
-                    continue
-                c_seg[nc] = sidx
-                c_del[nc] = delta
-                c_geo[nc, 0] = cnx
-                c_geo[nc, 1] = cny
-                c_geo[nc, 2] = qx
-                c_geo[nc, 3] = qy
-                nc += 1
-            # 3. forces, with the tangential history of the same segment, else of a neighbouring
-            #    segment (the contact slid over a joint), else a new contact
-            for c in range(nc):
-                sidx = c_seg[c]
-                delta = c_del[c]
-                slot = -1
-                for s in range(nslots):
-                    if wall_seg[i, s] == sidx:
-                        slot = s
-                        break
-                if slot < 0:
-                    for s in range(nslots):
-                        sg = wall_seg[i, s]
-                        if sg >= 0 and (sg == sidx - 1 or sg == sidx + 1 or
-                                        (sidx == 0 and sg == nseg - 1) or (sg == 0 and sidx == nseg - 1)):
-                            slot = s
-                            break
-                if slot >= 0:
-                    for hc in range(nh):
-                        wh[c, hc] = wall_hist[i, slot, hc]
-                    wall_seg[i, slot] = -2          # claimed
-                else:
-                    for hc in range(nh):
-                        wh[c, hc] = 0.0
-                # back to the lab frame
-                cnx = c_geo[c, 0]
-                cny = c_geo[c, 1]
-                nx = ct * cnx - st * cny
-                ny = st * cnx + ct * cny
-                qlx = ct * c_geo[c, 2] - st * c_geo[c, 3]
-                qly = st * c_geo[c, 2] + ct * c_geo[c, 3]
-                # velocity of the particle relative to the wall (omega_drum z x q) at the contact point
-                a = ri - delta
-                cwx = a * omg[i, 2] * ny
-                cwy = -a * omg[i, 2] * nx
-                cwz = -a * (omg[i, 0] * ny - omg[i, 1] * nx)
-                vrx = vel[i, 0] + cwx + omega_drum * qly
-                vry = vel[i, 1] + cwy - omega_drum * qlx
-                vrz = vel[i, 2] + cwz
-                mi = mat[i]
-                vn_w = vrx * nx + vry * ny                   # negative while approaching the liner
-                fn_w, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
-                    law, delta, nx, ny, 0.0, vrx, vry, vrz, omg[i, 0], omg[i, 1], omg[i, 2] - omega_drum,
-                    ri, mass[i], ystar[mi, liner_mat], gstar[mi, liner_mat], kn_lin, kt_lin,
-                    cdamp[mi, liner_mat], mu[mi, liner_mat], mu_r[mi, liner_mat], inertia[i],
-                    dt, wh[c, 0], wh[c, 1], wh[c, 2])
-                wh[c, 0] = h0
-                wh[c, 1] = h1
-                wh[c, 2] = h2
-                if nh > H_ET:
-                    wh[c, H_EN] += p_dm * dt
-                    wh[c, H_ET] -= ftv * dt
-                F[i, 0] += fx
-                F[i, 1] += fy
-                F[i, 2] += fz
-                # (-a n) x F
-                F[i, 3] += -a * (ny * fz) + trx
-                F[i, 4] += a * (nx * fz) + try_
-                F[i, 5] += -a * (nx * fy - ny * fx) + trz
-                # torque the drive must supply: (q x F_i)_z
-                torque_drum += qlx * fy - qly * fx
-                seg_t[th, 0, sidx] += p_sh * dt
-                nwb = angle_wear.shape[1]
-                wb = int((math.atan2(qlx, -qly) + math.pi) / (2.0 * math.pi) * nwb)
-                if wb >= nwb:
-                    wb = nwb - 1
-                angle_wear[0, wb] += p_sh * dt
-                if vn_w < 0.0 and fn_w > 0.0:
-                    # Finnie: only the approach phase wears (seed 000 eq. 7); alpha from the surface plane
-                    vmag = math.sqrt(vrx * vrx + vry * vry + vrz * vrz)
-                    sa = -vn_w / vmag
-                    ca2 = 1.0 - sa * sa
-                    fmag = math.sqrt(fx * fx + fy * fy + fz * fz)
-                    if sa < finnie_k / 6.0 * math.sqrt(ca2) :                    # tan(alpha) <= K/6
-                        f_alpha = 2.0 * sa * math.sqrt(ca2) - 6.0 / finnie_k * sa * sa
-                    else:
-                        f_alpha = finnie_k / 6.0 * ca2
-                    seg_t[th, 1, sidx] += -vn_w * fmag * f_alpha * dt
-                    angle_wear[1, wb] += -vn_w * fmag * f_alpha * dt
-                C[i] += 1
-                n_pw += 1
-                if delta / ri > max_ov:
-                    max_ov = delta / ri
-                if want_energy:
-                    e_el += e_c
-            # contacts of the last step that found no successor have ended
-            for s in range(nslots):
-                if wall_seg[i, s] >= 0 and nh > H_ET:
-                    _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
-                                      wall_hist[i, s, H_ET], mass[i], cls[i])
-            for s in range(nslots):
-                if s < nc:
-                    wall_seg[i, s] = c_seg[s]
-                    for hc in range(nh):
-                        wall_hist[i, s, hc] = wh[s, hc]
-                else:
-                    wall_seg[i, s] = -1
+        torque_drum, n_pw, max_ov, e_el = _liner_forces(
+            lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh, law, ystar, gstar, kn_lin, kt_lin,
+            cdamp, mu, mu_r, liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
+            bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, finnie_k, dt, want_energy, spec,
+            class_spec, spec_par, seg_t[th], angle_wear, scr_i[th], scr[th, 16:16 + nslots], scr_g[th],
+            wall_hist_new[th], F, C, max_ov, e_el)
         dbuf[th, D_TORQUE_Z] = torque_drum
         dbuf[th, D_MAX_OVERLAP] = max_ov
         dbuf[th, D_N_PP] = n_pp
