@@ -178,10 +178,36 @@ def _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_firs
     return k - k0
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _sort_and_carry(i, row0, row1, new_j, new_hist, old_start, old_j, old_hist, nh):
+    """Sort row i (``new_j[row0:row1]``) by j and carry the contact history over from the old list."""
+    # sort the row by j (deterministic order, independent of the cell layout) ...
+    for p in range(row0 + 1, row1):
+        jj = new_j[p]
+        q = p - 1
+        while q >= row0 and new_j[q] > jj:
+            new_j[q + 1] = new_j[q]
+            q -= 1
+        new_j[q + 1] = jj
+    # ... and carry the contact history over from the old row (also sorted): a merge
+    m = old_start[i]
+    m_end = old_start[i + 1]
+    for p in range(row0, row1):
+        jj = new_j[p]
+        while m < m_end and old_j[m] < jj:
+            m += 1
+        if m < m_end and old_j[m] == jj:
+            for hc in range(nh):
+                new_hist[p, hc] = old_hist[m, hc]
+        else:
+            for hc in range(nh):
+                new_hist[p, hc] = 0.0
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def build_neighbours(pos, radius, length, box_half, skin, cell_size,
                      old_start, old_j, old_hist, new_start, new_j, new_hist,
-                     cell_of, cell_count, cell_first, cell_items):
+                     cell_of, cell_count, cell_first, cell_items, serial=False):
     """Half Verlet list (j > i) of pairs closer than r_i + r_j + skin, built from a cell list.
 
     The particles are sorted into cells serially (a counting sort, O(N)); the pair search runs in
@@ -189,7 +215,8 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
     the list is the same for any number of threads. Each row is sorted by j, and the tangential history
     of pairs present in the old list is carried over by a merge with the old (sorted) row. Returns the
     number of pairs, or -(pairs needed) when ``new_j`` is too small (nothing usable is written then).
-    ``new_start`` doubles as the per-row count of the first pass.
+    ``new_start`` doubles as the per-row count of the first pass. With ``serial`` (one thread) the rows
+    are searched once, in order, straight into place: the same list without the counting pass.
     """
     n = pos.shape[0]
     ncx = cell_count.shape[0]
@@ -231,6 +258,20 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
     zhi = 1 if ncz >= 2 else 0
     half = 0.5 * length
     cap = new_j.shape[0]
+    if serial:
+        # one thread: each row is found once, straight into its place (the same list as below)
+        k = 0
+        for i in range(n):
+            new_start[i] = k
+            cnt = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
+                            zlo, zhi, new_j, k, cap)
+            if k + cnt <= cap:
+                _sort_and_carry(i, k, k + cnt, new_j, new_hist, old_start, old_j, old_hist, nh)
+            k += cnt
+        new_start[n] = k
+        if k > cap:
+            return -k
+        return k
     # pass 1: pairs per row
     for i in prange(n):
         new_start[i + 1] = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first,
@@ -247,27 +288,7 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
         row1 = new_start[i + 1]
         _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
                   zlo, zhi, new_j, row0, row1)
-        # sort the row by j (deterministic order, independent of the cell layout) ...
-        for p in range(row0 + 1, row1):
-            jj = new_j[p]
-            q = p - 1
-            while q >= row0 and new_j[q] > jj:
-                new_j[q + 1] = new_j[q]
-                q -= 1
-            new_j[q + 1] = jj
-        # ... and carry the contact history over from the old row (also sorted): a merge
-        m = old_start[i]
-        m_end = old_start[i + 1]
-        for p in range(row0, row1):
-            jj = new_j[p]
-            while m < m_end and old_j[m] < jj:
-                m += 1
-            if m < m_end and old_j[m] == jj:
-                for hc in range(nh):
-                    new_hist[p, hc] = old_hist[m, hc]
-            else:
-                for hc in range(nh):
-                    new_hist[p, hc] = 0.0
+        _sort_and_carry(i, row0, row1, new_j, new_hist, old_start, old_j, old_hist, nh)
     return k
 
 
@@ -291,15 +312,15 @@ def _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, c
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
-             ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, ieff, dt, hist, hrow, out):
+             ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, ieff, dt, h0, h1, h2):
     """Forces of one contact. n points from the partner to particle i; vr is the velocity of i
-    relative to the partner at the contact point, wr the relative angular velocity.
+    relative to the partner at the contact point, wr the relative angular velocity, h the stored
+    tangential spring.
 
-    Writes out[0:3] force on i, out[3:6] rolling torque on i, out[6] elastic energy, out[7] shear
-    power |Ft . vt|, out[8] normal damping power; adds the contact's normal and tangential energy losses
-    to its energy columns.
-    Updates the
-    tangential history ``hist[hrow]`` in place.
+    Returns (fn, force on i (3), rolling torque on i (3), elastic energy, shear power |Ft . vt|, normal
+    damping power, Ft . vt, new tangential spring (3)). Scalars only: an array argument of an inlined
+    function costs a reference count increment and decrement (atomic) per call, and an output array
+    that may alias the force buffers keeps its values out of registers.
     """
     kn, gn, kt, gt = _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, cdamp)
     vn = vrx * nx + vry * ny + vrz * nz
@@ -308,9 +329,6 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
     vty = vry - vn * ny
     vtz = vrz - vn * nz
     # rotate the stored history onto the current tangent plane, keeping its length
-    h0 = hist[hrow, 0]
-    h1 = hist[hrow, 1]
-    h2 = hist[hrow, 2]
     hn = h0 * nx + h1 * ny + h2 * nz
     if hn != 0.0:
         old = h0 * h0 + h1 * h1 + h2 * h2
@@ -342,16 +360,10 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
             h0 = -ftx / kt
             h1 = -fty / kt
             h2 = -ftz / kt
-    hist[hrow, 0] = h0
-    hist[hrow, 1] = h1
-    hist[hrow, 2] = h2
-    out[0] = fn * nx + ftx
-    out[1] = fn * ny + fty
-    out[2] = fn * nz + ftz
     # rolling resistance (constant directional torque), about the tangent plane only
-    out[3] = 0.0
-    out[4] = 0.0
-    out[5] = 0.0
+    trx = 0.0
+    try_ = 0.0
+    trz = 0.0
     if mu_r > 0.0:
         wn = wrx * nx + wry * ny + wrz * nz
         rx = wrx - wn * nx
@@ -363,22 +375,18 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
             tcap = ieff * wmag / dt                # never reverse the rolling in one step
             if tmag > tcap:
                 tmag = tcap
-            out[3] = -tmag * rx / wmag
-            out[4] = -tmag * ry / wmag
-            out[5] = -tmag * rz / wmag
-    out[7] = abs(ftx * vtx + fty * vty + ftz * vtz)   # frictional (shear) power [W]
-    out[8] = gn * vn * vn                             # power dissipated by the normal dashpot [W]
-    # energy taken from the relative motion: normal = dashpot work (the spring returns its energy by the
-    # end of the contact); tangential = signed work of Ft, which includes whatever the spring still
-    # holds when the contact ends (that energy is dropped with the history, so it is lost as well)
-    if hist.shape[1] > H_ET:
-        hist[hrow, H_EN] += out[8] * dt
-        hist[hrow, H_ET] -= (ftx * vtx + fty * vty + ftz * vtz) * dt
+            trx = -tmag * rx / wmag
+            try_ = -tmag * ry / wmag
+            trz = -tmag * rz / wmag
+    ftv = ftx * vtx + fty * vty + ftz * vtz
+    p_shear = abs(ftv)                             # frictional (shear) power [W]
+    p_damp = gn * vn * vn                          # power dissipated by the normal dashpot [W]
     if law == LAW_HERTZ:
-        out[6] = 0.4 * kn * delta * delta          # U = 8/15 Y* sqrt(R*) d^(5/2) = 2/5 kn d^2
+        e_el = 0.4 * kn * delta * delta            # U = 8/15 Y* sqrt(R*) d^(5/2) = 2/5 kn d^2
     else:
-        out[6] = 0.5 * kn * delta * delta
-    return fn
+        e_el = 0.5 * kn * delta * delta
+    return (fn, fn * nx + ftx, fn * ny + fty, fn * nz + ftz, trx, try_, trz, e_el, p_shear, p_damp, ftv,
+            h0, h1, h2)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -409,12 +417,343 @@ def _record_collision(spec, class_spec, spec_par, ptype, e_n, e_t, mass_ref, cls
                 class_spec[cls_ref, 1, b] += e
 
 
+@njit(cache=True, error_model="numpy")
+def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length, nb_start, nb_j, nb_hist,
+                 law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, dt, want_energy, spec, class_spec, spec_par,
+                 F, C):
+    """Particle–particle forces of the rows ``lo:hi`` of the half list, added to the block's buffers
+    ``F`` (force, torque) and ``C`` (contacts); returns (contacts, largest overlap / smaller radius,
+    elastic energy). A function of its own, not inlined, so that the compiler allocates the registers of
+    this loop alone (inside the parallel body of compute_forces it spilled most of its values)."""
+    half = 0.5 * length
+    nh = nb_hist.shape[1]
+    max_ov = 0.0
+    n_pp = 0
+    e_el = 0.0
+    # indices as unsigned integers: no test for negative (wrap-around) indices at each access
+    for i_ in range(lo, hi):
+        i = np.uint64(i_)
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        ri = radius[i]
+        mi = np.uint64(mat[i])
+        for k_ in range(nb_start[i], nb_start[i + np.uint64(1)]):
+            k = np.uint64(k_)
+            j = np.uint64(nb_j[k])
+            dx = xi - pos[j, 0]
+            dy = yi - pos[j, 1]
+            dz = _min_image(zi - pos[j, 2], length, half)
+            rj = radius[j]
+            rsum = ri + rj
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 >= rsum * rsum:
+                if nh > H_ET and (nb_hist[k, H_EN] > 0.0 or nb_hist[k, H_ET] > 0.0):
+                    kk = kind[i] + kind[j]
+                    ref = i if mass[i] < mass[j] else j
+                    if kk == 1:
+                        ref = i if kind[i] == 1 else j                # the rock of a ball-rock pair
+                    _record_collision(spec, class_spec, spec_par, kk, nb_hist[k, H_EN], nb_hist[k, H_ET],
+                                      mass[ref], cls[ref])
+                # (column by column: a loop over the columns compiles to a call of memset per pair)
+                nb_hist[k, 0] = 0.0
+                nb_hist[k, 1] = 0.0
+                nb_hist[k, 2] = 0.0
+                if nh > H_ET:
+                    nb_hist[k, H_EN] = 0.0
+                    nb_hist[k, H_ET] = 0.0
+                continue
+            d = math.sqrt(d2)
+            delta = rsum - d
+            inv = 1.0 / d
+            nx = dx * inv
+            ny = dy * inv
+            nz = dz * inv
+            # lever arms to the contact point
+            ai = ri - 0.5 * delta
+            aj = rj - 0.5 * delta
+            # v_rel = v_i + w_i x (-ai n) - v_j - w_j x (aj n)
+            cwx = -(ai * (omg[i, 1] * nz - omg[i, 2] * ny) + aj * (omg[j, 1] * nz - omg[j, 2] * ny))
+            cwy = -(ai * (omg[i, 2] * nx - omg[i, 0] * nz) + aj * (omg[j, 2] * nx - omg[j, 0] * nz))
+            cwz = -(ai * (omg[i, 0] * ny - omg[i, 1] * nx) + aj * (omg[j, 0] * ny - omg[j, 1] * nx))
+            vrx = vel[i, 0] - vel[j, 0] + cwx
+            vry = vel[i, 1] - vel[j, 1] + cwy
+            vrz = vel[i, 2] - vel[j, 2] + cwz
+            mj = np.uint64(mat[j])
+            rstar = ri * rj / rsum
+            mstar = mass[i] * mass[j] / (mass[i] + mass[j])
+            ieff = inertia[i] * inertia[j] / (inertia[i] + inertia[j])
+            fn, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
+                law, delta, nx, ny, nz, vrx, vry, vrz,
+                omg[i, 0] - omg[j, 0], omg[i, 1] - omg[j, 1], omg[i, 2] - omg[j, 2],
+                rstar, mstar, ystar[mi, mj], gstar[mi, mj], kn_lin, kt_lin, cdamp[mi, mj],
+                mu[mi, mj], mu_r[mi, mj], ieff, dt, nb_hist[k, 0], nb_hist[k, 1], nb_hist[k, 2])
+            nb_hist[k, 0] = h0
+            nb_hist[k, 1] = h1
+            nb_hist[k, 2] = h2
+            if nh > H_ET:
+                # energy taken from the relative motion: normal = dashpot work (the spring returns its
+                # energy by the end of the contact); tangential = signed work of Ft, which includes
+                # whatever the spring still holds when the contact ends (dropped with the history)
+                nb_hist[k, H_EN] += p_dm * dt
+                nb_hist[k, H_ET] -= ftv * dt
+            F[i, 0] += fx
+            F[i, 1] += fy
+            F[i, 2] += fz
+            F[j, 0] -= fx
+            F[j, 1] -= fy
+            F[j, 2] -= fz
+            # torque of the tangential force: (-ai n) x F on i, (aj n) x (-F) on j
+            tx = ny * fz - nz * fy
+            ty = nz * fx - nx * fz
+            tz = nx * fy - ny * fx
+            F[i, 3] += -ai * tx + trx
+            F[i, 4] += -ai * ty + try_
+            F[i, 5] += -ai * tz + trz
+            F[j, 3] += -aj * tx - trx
+            F[j, 4] += -aj * ty - try_
+            F[j, 5] += -aj * tz - trz
+            C[i] += 1
+            C[j] += 1
+            n_pp += 1
+            rmin = ri if ri < rj else rj
+            if delta / rmin > max_ov:
+                max_ov = delta / rmin
+            if want_energy:
+                e_el += e_c
+    return n_pp, max_ov, e_el
+
+
+@njit(cache=True, error_model="numpy")
+def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh,
+                  law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, liner_mat,
+                  seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin, r_inner_min,
+                  theta, omega_drum, wall_seg, wall_hist, finnie_k, dt, want_energy, spec, class_spec, spec_par,
+                  seg_w, angle_wear, c_seg, c_del, c_geo, wh, F, C, max_ov, e_el):
+    """Particle–liner forces of particles ``lo:hi``, added to the block's buffers ``F`` and ``C`` and its
+    wear accumulators ``seg_w`` (per segment) and ``angle_wear``; scratch ``c_seg``, ``c_del``, ``c_geo``
+    (the candidate contacts) and ``wh`` (their new histories). Returns (drum torque, liner contacts,
+    largest overlap / radius and elastic energy, both carried on from ``max_ov`` and ``e_el``)."""
+    torque_drum = 0.0
+    n_pw = 0
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    nbins = bin_start.shape[0] - 1
+    two_pi = 2.0 * math.pi
+    nslots = wall_seg.shape[1]
+    nseg = seg_a.shape[0]
+    for i_ in range(lo, hi):
+        i = np.uint64(i_)                  # unsigned: no wrap-around test per access
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ri = radius[i]
+        rr = math.sqrt(xi * xi + yi * yi)
+        if rr < r_inner_min - ri:
+            for s in range(nslots):
+                if wall_seg[i, s] >= 0 and nh > H_ET:
+                    _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
+                                      wall_hist[i, s, H_ET], mass[i], cls[i])
+                wall_seg[i, s] = -1
+            continue
+        # position in the drum frame (rotate by -theta)
+        px = ct * xi + st * yi
+        py = -st * xi + ct * yi
+        phi = math.atan2(py, px)
+        if phi < 0.0:
+            phi += two_pi
+        b = int(phi / two_pi * nbins)
+        if b >= nbins:
+            b = nbins - 1
+        # 1. candidate contacts with the segments of this angular bin
+        nc = 0
+        if rr < bin_rmin[b] - ri:
+            # no segment of the bin comes within r of the centre (``bin_rmin``: a lower bound of the
+            # distance from the axis to the bin's segments): nothing to test, as for nc = 0
+            n_scan = 0
+        else:
+            n_scan = bin_start[b + 1] - bin_start[b]
+        for q in range(bin_start[b], bin_start[b] + n_scan):
+            sidx = bin_items[q]
+            ax = seg_a[sidx, 0]
+            ay = seg_a[sidx, 1]
+            snx = seg_n[sidx, 0]
+            sny = seg_n[sidx, 1]
+            dist = (px - ax) * snx + (py - ay) * sny         # signed, positive on the free side
+            # neither the face nor its end corner (on the face's line, so at least |dist| away) can
+            # be within r; the 1e-9 m keeps this test conservative against round-off
+            if dist >= ri + 1e-9 or dist <= -ri - 1e-9:
+                continue
+            ex = seg_b[sidx, 0] - ax
+            ey = seg_b[sidx, 1] - ay
+            L = seg_len[sidx]
+            t = ((px - ax) * ex + (py - ay) * ey) / (L * L)
+            if t > 0.0 and t < 1.0:
+                # a face acts only on centres on its free side: behind it the overlap would be >= r,
+                # beyond any admissible numerics.overlap_limit (< 1), and the plane there is most
+                # likely the back of a sliver thinner than the overlap (a worn liner), whose front
+                # face holds the particle; counting it pushed particles through (delta ~2 r)
+                if dist >= ri or dist <= 0.0:
+                    continue
+                delta = ri - dist
+                cnx = snx
+                cny = sny
+                qx = ax + t * ex
+                qy = ay + t * ey
+            else:
+                # a particle-convex corner (lifter edge) is owned by the segment that ends there,
+                # and counts only when the particle lies beyond both of its segments
+                if t <= 0.0:
+                    continue
+                nxt = sidx + 1
+                if nxt == nseg:
+                    nxt = 0
+                if not vertex_convex[nxt]:
+                    continue
+                bx = seg_b[sidx, 0]
+                by = seg_b[sidx, 1]
+                ex2 = seg_b[nxt, 0] - bx
+                ey2 = seg_b[nxt, 1] - by
+                if (px - bx) * ex2 + (py - by) * ey2 > 0.0:
+                    continue
+                ddx = px - bx
+                ddy = py - by
+                dist = math.sqrt(ddx * ddx + ddy * ddy)
+                if dist >= ri or dist == 0.0:
+                    continue
+                delta = ri - dist
+                cnx = ddx / dist
+                cny = ddy / dist
+                qx = bx
+                qy = by
+            # 2. two faces of a nearly flat joint (polygonal shell) are one contact: keep the deeper,
+            #    so the force magnitude stays continuous across the joint and is not doubled
+            merged = False
+            for c in range(nc):
+                if c_geo[c, 0] * cnx + c_geo[c, 1] * cny > COPLANAR_COS:
+                    if delta > c_del[c]:
+                        c_seg[c] = sidx
+                        c_del[c] = delta
+                        c_geo[c, 0] = cnx
+                        c_geo[c, 1] = cny
+                        c_geo[c, 2] = qx
+                        c_geo[c, 3] = qy
+                    merged = True
+                    break
+            if merged or nc >= nslots:
+                continue
+            c_seg[nc] = sidx
+            c_del[nc] = delta
+            c_geo[nc, 0] = cnx
+            c_geo[nc, 1] = cny
+            c_geo[nc, 2] = qx
+            c_geo[nc, 3] = qy
+            nc += 1
+        # 3. forces, with the tangential history of the same segment, else of a neighbouring
+        #    segment (the contact slid over a joint), else a new contact
+        for c in range(nc):
+            sidx = c_seg[c]
+            delta = c_del[c]
+            slot = -1
+            for s in range(nslots):
+                if wall_seg[i, s] == sidx:
+                    slot = s
+                    break
+            if slot < 0:
+                for s in range(nslots):
+                    sg = wall_seg[i, s]
+                    if sg >= 0 and (sg == sidx - 1 or sg == sidx + 1 or
+                                    (sidx == 0 and sg == nseg - 1) or (sg == 0 and sidx == nseg - 1)):
+                        slot = s
+                        break
+            if slot >= 0:
+                for hc in range(nh):
+                    wh[c, hc] = wall_hist[i, slot, hc]
+                wall_seg[i, slot] = -2          # claimed
+            else:
+                for hc in range(nh):
+                    wh[c, hc] = 0.0
+            # back to the lab frame
+            cnx = c_geo[c, 0]
+            cny = c_geo[c, 1]
+            nx = ct * cnx - st * cny
+            ny = st * cnx + ct * cny
+            qlx = ct * c_geo[c, 2] - st * c_geo[c, 3]
+            qly = st * c_geo[c, 2] + ct * c_geo[c, 3]
+            # velocity of the particle relative to the wall (omega_drum z x q) at the contact point
+            a = ri - delta
+            cwx = a * omg[i, 2] * ny
+            cwy = -a * omg[i, 2] * nx
+            cwz = -a * (omg[i, 0] * ny - omg[i, 1] * nx)
+            vrx = vel[i, 0] + cwx + omega_drum * qly
+            vry = vel[i, 1] + cwy - omega_drum * qlx
+            vrz = vel[i, 2] + cwz
+            mi = np.uint64(mat[i])
+            vn_w = vrx * nx + vry * ny                   # negative while approaching the liner
+            fn_w, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
+                law, delta, nx, ny, 0.0, vrx, vry, vrz, omg[i, 0], omg[i, 1], omg[i, 2] - omega_drum,
+                ri, mass[i], ystar[mi, liner_mat], gstar[mi, liner_mat], kn_lin, kt_lin,
+                cdamp[mi, liner_mat], mu[mi, liner_mat], mu_r[mi, liner_mat], inertia[i],
+                dt, wh[c, 0], wh[c, 1], wh[c, 2])
+            wh[c, 0] = h0
+            wh[c, 1] = h1
+            wh[c, 2] = h2
+            if nh > H_ET:
+                wh[c, H_EN] += p_dm * dt
+                wh[c, H_ET] -= ftv * dt
+            F[i, 0] += fx
+            F[i, 1] += fy
+            F[i, 2] += fz
+            # (-a n) x F
+            F[i, 3] += -a * (ny * fz) + trx
+            F[i, 4] += a * (nx * fz) + try_
+            F[i, 5] += -a * (nx * fy - ny * fx) + trz
+            # torque the drive must supply: (q x F_i)_z
+            torque_drum += qlx * fy - qly * fx
+            seg_w[0, sidx] += p_sh * dt
+            nwb = angle_wear.shape[1]
+            wb = int((math.atan2(qlx, -qly) + math.pi) / (2.0 * math.pi) * nwb)
+            if wb >= nwb:
+                wb = nwb - 1
+            angle_wear[0, wb] += p_sh * dt
+            if vn_w < 0.0 and fn_w > 0.0:
+                # Finnie: only the approach phase wears (seed 000 eq. 7); alpha from the surface plane
+                vmag = math.sqrt(vrx * vrx + vry * vry + vrz * vrz)
+                sa = -vn_w / vmag
+                ca2 = 1.0 - sa * sa
+                fmag = math.sqrt(fx * fx + fy * fy + fz * fz)
+                if sa < finnie_k / 6.0 * math.sqrt(ca2) :                    # tan(alpha) <= K/6
+                    f_alpha = 2.0 * sa * math.sqrt(ca2) - 6.0 / finnie_k * sa * sa
+                else:
+                    f_alpha = finnie_k / 6.0 * ca2
+                seg_w[1, sidx] += -vn_w * fmag * f_alpha * dt
+                angle_wear[1, wb] += -vn_w * fmag * f_alpha * dt
+            C[i] += 1
+            n_pw += 1
+            if delta / ri > max_ov:
+                max_ov = delta / ri
+            if want_energy:
+                e_el += e_c
+        # contacts of the last step that found no successor have ended
+        for s in range(nslots):
+            if wall_seg[i, s] >= 0 and nh > H_ET:
+                _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
+                                  wall_hist[i, s, H_ET], mass[i], cls[i])
+        for s in range(nslots):
+            if s < nc:
+                wall_seg[i, s] = c_seg[s]
+                for hc in range(nh):
+                    wall_hist[i, s, hc] = wh[s, hc]
+            else:
+                wall_seg[i, s] = -1
+    return torque_drum, n_pw, max_ov, e_el
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                    nb_start, nb_j, nb_hist,
                    law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
                    liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex,
-                   bin_start, bin_items, r_inner_min, theta, omega_drum,
+                   bin_start, bin_items, bin_rmin, r_inner_min, theta, omega_drum,
                    wall_seg, wall_hist, wall_hist_new, seg_t, aw_t, finnie_k, kind,
                    cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps, want_energy, diag,
                    fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, kick_half_dt, drift_dt,
@@ -431,7 +770,8 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
     accumulators below), which
     are then summed, so the result does not depend on thread timing. (Scratch arrays come from the
     caller: numba would hoist an allocation out of the parallel loop and the threads would share it.) Pair tables ``ystar, gstar, cdamp, mu, mu_r`` are (n_mat, n_mat); the liner uses row
-    ``liner_mat``. ``coord`` receives the number of contacts of each particle; ``free_steps`` counts, per
+    ``liner_mat``. ``bin_rmin[b]`` bounds from below the distance from the axis to the segments of
+    angular bin ``b``. ``coord`` receives the number of contacts of each particle; ``free_steps`` counts, per
     particle, the steps since its last contact (0 while in contact).
 
     Per-thread accumulators, summed by the caller when read: ``seg_t[t, 0]`` shear work [J] per liner
@@ -475,289 +815,18 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
         spec = spec_t[th]
         class_spec = cspec_t[th]
         angle_wear = aw_t[th]
-        out = scr[th, 0:9]
-        torque_drum = 0.0
-        max_ov = 0.0
-        n_pp = 0
-        n_pw = 0
-        e_el = 0.0
         # ---------------- particle–particle ----------------
-        for i in range(lo, hi):
-            xi = pos[i, 0]
-            yi = pos[i, 1]
-            zi = pos[i, 2]
-            ri = radius[i]
-            mi = mat[i]
-            for k in range(nb_start[i], nb_start[i + 1]):
-                j = nb_j[k]
-                dx = xi - pos[j, 0]
-                dy = yi - pos[j, 1]
-                dz = _min_image(zi - pos[j, 2], length, half)
-                rj = radius[j]
-                rsum = ri + rj
-                d2 = dx * dx + dy * dy + dz * dz
-                if d2 >= rsum * rsum:
-                    if nh > H_ET and (nb_hist[k, H_EN] > 0.0 or nb_hist[k, H_ET] > 0.0):
-                        kk = kind[i] + kind[j]
-                        ref = i if mass[i] < mass[j] else j
-                        if kk == 1:
-                            ref = i if kind[i] == 1 else j                # the rock of a ball-rock pair
-                        _record_collision(spec, class_spec, spec_par, kk, nb_hist[k, H_EN], nb_hist[k, H_ET],
-                                          mass[ref], cls[ref])
-                    for c in range(nh):
-                        nb_hist[k, c] = 0.0
-                    continue
-                d = math.sqrt(d2)
-                delta = rsum - d
-                inv = 1.0 / d
-                nx = dx * inv
-                ny = dy * inv
-                nz = dz * inv
-                # lever arms to the contact point
-                ai = ri - 0.5 * delta
-                aj = rj - 0.5 * delta
-                # v_rel = v_i + w_i x (-ai n) - v_j - w_j x (aj n)
-                cwx = -(ai * (omg[i, 1] * nz - omg[i, 2] * ny) + aj * (omg[j, 1] * nz - omg[j, 2] * ny))
-                cwy = -(ai * (omg[i, 2] * nx - omg[i, 0] * nz) + aj * (omg[j, 2] * nx - omg[j, 0] * nz))
-                cwz = -(ai * (omg[i, 0] * ny - omg[i, 1] * nx) + aj * (omg[j, 0] * ny - omg[j, 1] * nx))
-                vrx = vel[i, 0] - vel[j, 0] + cwx
-                vry = vel[i, 1] - vel[j, 1] + cwy
-                vrz = vel[i, 2] - vel[j, 2] + cwz
-                mj = mat[j]
-                rstar = ri * rj / rsum
-                mstar = mass[i] * mass[j] / (mass[i] + mass[j])
-                ieff = inertia[i] * inertia[j] / (inertia[i] + inertia[j])
-                _contact(law, delta, nx, ny, nz, vrx, vry, vrz,
-                         omg[i, 0] - omg[j, 0], omg[i, 1] - omg[j, 1], omg[i, 2] - omg[j, 2],
-                         rstar, mstar, ystar[mi, mj], gstar[mi, mj], kn_lin, kt_lin, cdamp[mi, mj],
-                         mu[mi, mj], mu_r[mi, mj], ieff, dt, nb_hist, k, out)
-                fx = out[0]
-                fy = out[1]
-                fz = out[2]
-                F[i, 0] += fx
-                F[i, 1] += fy
-                F[i, 2] += fz
-                F[j, 0] -= fx
-                F[j, 1] -= fy
-                F[j, 2] -= fz
-                # torque of the tangential force: (-ai n) x F on i, (aj n) x (-F) on j
-                tx = ny * fz - nz * fy
-                ty = nz * fx - nx * fz
-                tz = nx * fy - ny * fx
-                F[i, 3] += -ai * tx + out[3]
-                F[i, 4] += -ai * ty + out[4]
-                F[i, 5] += -ai * tz + out[5]
-                F[j, 3] += -aj * tx - out[3]
-                F[j, 4] += -aj * ty - out[4]
-                F[j, 5] += -aj * tz - out[5]
-                C[i] += 1
-                C[j] += 1
-                n_pp += 1
-                rmin = ri if ri < rj else rj
-                if delta / rmin > max_ov:
-                    max_ov = delta / rmin
-                if want_energy:
-                    e_el += out[6]
+        n_pp, max_ov, e_el = _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length,
+                                          nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu,
+                                          mu_r, dt, want_energy, spec, class_spec, spec_par, F, C)
         # ---------------- particle–liner ----------------
-        ct = math.cos(theta)
-        st = math.sin(theta)
-        nbins = bin_start.shape[0] - 1
-        two_pi = 2.0 * math.pi
         nslots = wall_seg.shape[1]
-        nseg = seg_a.shape[0]
-        c_seg = scr_i[th]
-        c_del = scr[th, 16:16 + nslots]
-        c_geo = scr_g[th]                  # normal (drum frame) and contact point (drum frame)
-        wh = wall_hist_new[th]             # the new liner-contact histories of the particle at hand
-        for i in range(lo, hi):
-            xi = pos[i, 0]
-            yi = pos[i, 1]
-            ri = radius[i]
-            rr = math.sqrt(xi * xi + yi * yi)
-            if rr < r_inner_min - ri:
-                for s in range(nslots):
-                    if wall_seg[i, s] >= 0 and nh > H_ET:
-                        _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
-                                          wall_hist[i, s, H_ET], mass[i], cls[i])
-                    wall_seg[i, s] = -1
-                continue
-            # position in the drum frame (rotate by -theta)
-            px = ct * xi + st * yi
-            py = -st * xi + ct * yi
-            phi = math.atan2(py, px)
-            if phi < 0.0:
-                phi += two_pi
-            b = int(phi / two_pi * nbins)
-            if b >= nbins:
-                b = nbins - 1
-            # 1. candidate contacts with the segments of this angular bin
-            nc = 0
-            for q in range(bin_start[b], bin_start[b + 1]):
-                sidx = bin_items[q]
-                ax = seg_a[sidx, 0]
-                ay = seg_a[sidx, 1]
-                ex = seg_b[sidx, 0] - ax
-                ey = seg_b[sidx, 1] - ay
-                L = seg_len[sidx]
-                t = ((px - ax) * ex + (py - ay) * ey) / (L * L)
-                if t > 0.0 and t < 1.0:
-                    snx = seg_n[sidx, 0]
-                    sny = seg_n[sidx, 1]
-                    dist = (px - ax) * snx + (py - ay) * sny     # signed, positive on the free side
-                    # a face acts only on centres on its free side: behind it the overlap would be >= r,
-                    # beyond any admissible numerics.overlap_limit (< 1), and the plane there is most
-                    # likely the back of a sliver thinner than the overlap (a worn liner), whose front
-                    # face holds the particle; counting it pushed particles through (delta ~2 r)
-                    if dist >= ri or dist <= 0.0:
-                        continue
-                    delta = ri - dist
-                    cnx = snx
-                    cny = sny
-                    qx = ax + t * ex
-                    qy = ay + t * ey
-                else:
-                    # a particle-convex corner (lifter edge) is owned by the segment that ends there,
-                    # and counts only when the particle lies beyond both of its segments
-                    if t <= 0.0:
-                        continue
-                    nxt = sidx + 1
-                    if nxt == nseg:
-                        nxt = 0
-                    if not vertex_convex[nxt]:
-                        continue
-                    bx = seg_b[sidx, 0]
-                    by = seg_b[sidx, 1]
-                    ex2 = seg_b[nxt, 0] - bx
-                    ey2 = seg_b[nxt, 1] - by
-                    if (px - bx) * ex2 + (py - by) * ey2 > 0.0:
-                        continue
-                    ddx = px - bx
-                    ddy = py - by
-                    dist = math.sqrt(ddx * ddx + ddy * ddy)
-                    if dist >= ri or dist == 0.0:
-                        continue
-                    delta = ri - dist
-                    cnx = ddx / dist
-                    cny = ddy / dist
-                    qx = bx
-                    qy = by
-                # 2. two faces of a nearly flat joint (polygonal shell) are one contact: keep the deeper,
-                #    so the force magnitude stays continuous across the joint and is not doubled
-                merged = False
-                for c in range(nc):
-                    if c_geo[c, 0] * cnx + c_geo[c, 1] * cny > COPLANAR_COS:
-                        if delta > c_del[c]:
-                            c_seg[c] = sidx
-                            c_del[c] = delta
-                            c_geo[c, 0] = cnx
-                            c_geo[c, 1] = cny
-                            c_geo[c, 2] = qx
-                            c_geo[c, 3] = qy
-                        merged = True
-                        break
-                if merged or nc >= nslots:
-                    continue
-                c_seg[nc] = sidx
-                c_del[nc] = delta
-                c_geo[nc, 0] = cnx
-                c_geo[nc, 1] = cny
-                c_geo[nc, 2] = qx
-                c_geo[nc, 3] = qy
-                nc += 1
-            # 3. forces, with the tangential history of the same segment, else of a neighbouring
-            #    segment (the contact slid over a joint), else a new contact
-            for c in range(nc):
-                sidx = c_seg[c]
-                delta = c_del[c]
-                slot = -1
-                for s in range(nslots):
-                    if wall_seg[i, s] == sidx:
-                        slot = s
-                        break
-                if slot < 0:
-                    for s in range(nslots):
-                        sg = wall_seg[i, s]
-                        if sg >= 0 and (sg == sidx - 1 or sg == sidx + 1 or
-                                        (sidx == 0 and sg == nseg - 1) or (sg == 0 and sidx == nseg - 1)):
-                            slot = s
-                            break
-                if slot >= 0:
-                    for hc in range(nh):
-                        wh[c, hc] = wall_hist[i, slot, hc]
-                    wall_seg[i, slot] = -2          # claimed
-                else:
-                    for hc in range(nh):
-                        wh[c, hc] = 0.0
-                # back to the lab frame
-                cnx = c_geo[c, 0]
-                cny = c_geo[c, 1]
-                nx = ct * cnx - st * cny
-                ny = st * cnx + ct * cny
-                qlx = ct * c_geo[c, 2] - st * c_geo[c, 3]
-                qly = st * c_geo[c, 2] + ct * c_geo[c, 3]
-                # velocity of the particle relative to the wall (omega_drum z x q) at the contact point
-                a = ri - delta
-                cwx = a * omg[i, 2] * ny
-                cwy = -a * omg[i, 2] * nx
-                cwz = -a * (omg[i, 0] * ny - omg[i, 1] * nx)
-                vrx = vel[i, 0] + cwx + omega_drum * qly
-                vry = vel[i, 1] + cwy - omega_drum * qlx
-                vrz = vel[i, 2] + cwz
-                mi = mat[i]
-                vn_w = vrx * nx + vry * ny                   # negative while approaching the liner
-                fn_w = _contact(law, delta, nx, ny, 0.0, vrx, vry, vrz,
-                         omg[i, 0], omg[i, 1], omg[i, 2] - omega_drum,
-                         ri, mass[i], ystar[mi, liner_mat], gstar[mi, liner_mat], kn_lin, kt_lin,
-                         cdamp[mi, liner_mat], mu[mi, liner_mat], mu_r[mi, liner_mat], inertia[i],
-                         dt, wh, c, out)
-                fx = out[0]
-                fy = out[1]
-                fz = out[2]
-                F[i, 0] += fx
-                F[i, 1] += fy
-                F[i, 2] += fz
-                # (-a n) x F
-                F[i, 3] += -a * (ny * fz) + out[3]
-                F[i, 4] += a * (nx * fz) + out[4]
-                F[i, 5] += -a * (nx * fy - ny * fx) + out[5]
-                # torque the drive must supply: (q x F_i)_z
-                torque_drum += qlx * fy - qly * fx
-                seg_t[th, 0, sidx] += out[7] * dt
-                nwb = angle_wear.shape[1]
-                wb = int((math.atan2(qlx, -qly) + math.pi) / (2.0 * math.pi) * nwb)
-                if wb >= nwb:
-                    wb = nwb - 1
-                angle_wear[0, wb] += out[7] * dt
-                if vn_w < 0.0 and fn_w > 0.0:
-                    # Finnie: only the approach phase wears (seed 000 eq. 7); alpha from the surface plane
-                    vmag = math.sqrt(vrx * vrx + vry * vry + vrz * vrz)
-                    sa = -vn_w / vmag
-                    ca2 = 1.0 - sa * sa
-                    fmag = math.sqrt(fx * fx + fy * fy + fz * fz)
-                    if sa < finnie_k / 6.0 * math.sqrt(ca2) :                    # tan(alpha) <= K/6
-                        f_alpha = 2.0 * sa * math.sqrt(ca2) - 6.0 / finnie_k * sa * sa
-                    else:
-                        f_alpha = finnie_k / 6.0 * ca2
-                    seg_t[th, 1, sidx] += -vn_w * fmag * f_alpha * dt
-                    angle_wear[1, wb] += -vn_w * fmag * f_alpha * dt
-                C[i] += 1
-                n_pw += 1
-                if delta / ri > max_ov:
-                    max_ov = delta / ri
-                if want_energy:
-                    e_el += out[6]
-            # contacts of the last step that found no successor have ended
-            for s in range(nslots):
-                if wall_seg[i, s] >= 0 and nh > H_ET:
-                    _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
-                                      wall_hist[i, s, H_ET], mass[i], cls[i])
-            for s in range(nslots):
-                if s < nc:
-                    wall_seg[i, s] = c_seg[s]
-                    for hc in range(nh):
-                        wall_hist[i, s, hc] = wh[s, hc]
-                else:
-                    wall_seg[i, s] = -1
+        torque_drum, n_pw, max_ov, e_el = _liner_forces(
+            lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh, law, ystar, gstar, kn_lin, kt_lin,
+            cdamp, mu, mu_r, liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
+            bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, finnie_k, dt, want_energy, spec,
+            class_spec, spec_par, seg_t[th], angle_wear, scr_i[th], scr[th, 16:16 + nslots], scr_g[th],
+            wall_hist_new[th], F, C, max_ov, e_el)
         dbuf[th, D_TORQUE_Z] = torque_drum
         dbuf[th, D_MAX_OVERLAP] = max_ov
         dbuf[th, D_N_PP] = n_pp
@@ -986,7 +1055,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
               pos_ref, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,
               cell_of, cell_count, cell_first, cell_items,
               law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
-              liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
+              liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin,
               r_inner_min, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t,
               aw_t, finnie_k, kind, cls, spec_t, cspec_t, spec_par, coord, free_steps, free_min_steps,
               sample_every, sample_out, angle_hist, r_ann_in, r_ann_out,
@@ -1023,7 +1092,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
         if disp2 > skin_half_sq:
             npairs = build_neighbours(pos, radius, length, box_half, skin, cell_size,
                                       nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,
-                                      cell_of, cell_count, cell_first, cell_items)
+                                      cell_of, cell_count, cell_first, cell_items, fbuf.shape[0] == 1)
             if npairs < 0:
                 # undo this step's drift and kick so that the caller can grow the list and go on
                 drift(pos, vel, -dt, length, zimage)
@@ -1046,7 +1115,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
         compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                        nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
                        liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
-                       r_inner_min, theta, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t, aw_t,
+                       bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t, aw_t,
                        finnie_k, kind, cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps,
                        is_sample, diag, fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, half_dt,
                        drift_dt, zimage, pos_ref, disp_buf)
