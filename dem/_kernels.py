@@ -24,9 +24,20 @@ mu_r R* |Fn| opposing the relative rolling velocity, limited so that it cannot r
 from __future__ import annotations
 
 import math
+import os
 
+import numba
 import numpy as np
 from numba import njit, prange
+
+# Threading layer: OpenMP first. A step of a few thousand particles takes well under a millisecond and
+# opens two parallel regions, so the cost of opening one decides how far two threads get: on the 2-core
+# VM 2.5 us with OpenMP against 27 us with TBB (numba's default order) and 140 us with workqueue, for the
+# same 1.9 x on a compute-bound loop; two threads on lab_ball_mill_305 went from 1.11 x to 1.49 x one
+# thread. The sweep's workers are spawned, not forked (GNU OpenMP is not fork safe). A layer the user
+# chose (NUMBA_THREADING_LAYER) is kept.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
 
 LAW_HERTZ = 0
 LAW_LINEAR = 1
