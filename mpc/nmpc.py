@@ -272,9 +272,8 @@ class NMPC:
         # seconds of gcc instead of minutes), and the compiled map loop runs as fast as the inlined graph.
         M = ca.MX if S.codegen else ca.SX
         # the states of stages 1..N; stage 0 is the measured state itself (a parameter, not a variable with
-        # an equality): its curvature then stays out of the Hessian, whose regularisation for the SQP would
-        # otherwise be set by it (the filling at stage 0 gave eigenvalue -500 against a reduced Hessian of
-        # 29-724, and the regularised SQP converged linearly and ran out of iterations on ~10 % of steps)
+        # an equality): a variable there put its curvature (-500 on the stage-0 filling) into the Hessian
+        # although it can never move, and the SQP's QPs became indefinite there
         X = M.sym("X", 3, N)         # (s, J, H)
         U = M.sym("U", 1, N)         # s setpoints
         E = M.sym("E", 1, N)         # filling slack, stages 1..N
@@ -298,7 +297,7 @@ class NMPC:
             # An exact penalty of the shooting gaps, (mu / 2) |dyn|^2, is zero with its gradient at every
             # feasible point, so the solution and its multipliers are unchanged, and it adds mu A'A (A the
             # dynamics' Jacobian) to the Hessian: for mu above the negative curvature the QP is convex on the
-            # whole space (Finsler's lemma) and the SQP keeps exact-Hessian steps (3-9 iterations)
+            # whole space (Finsler's lemma) and the SQP keeps exact-Hessian steps (2 iterations median warm)
             J_obj = J_obj + 0.5 * SQP_GAP_PENALTY * ca.sumsqr(ca.vec(dyn))
         nlp = {"x": z, "p": P, "f": J_obj, "g": g}
         self._blocks = {"X": (0, 3 * N, 3), "U": (3 * N, N, 1), "E": (4 * N, N, 1)}

@@ -12,9 +12,9 @@ with readings every 1000 operating hours up to 7000 h (seed 3 for the gauge nois
   ~100 m^2 of lining, a few mm per reading averaged over the plates).
 * ``mshts_5500x6500_liner_heights_SYNTHETIC.csv``: the mean wave height falls linearly from 76 mm to 0
   over the year, Sec. 3.2 ("full wear of the 76 mm wave lifters after one year"), gauge error 2 mm
-  (1-sigma). The DEM wear campaign of this mill (tables/mshts_5500x6500_campaign) puts most of the wear
-  into the shell plate instead: the waves keep 59.5 mm at w = 0.27, so these heights lie below what the
-  DEM table's profiles reach and the twin refuses them (tests/twin/test_validation.py).
+  (1-sigma). The DEM wears the shell plate about as fast as the waves instead: the profiles the twin
+  evolves from the table's wear split keep ~66 mm waves up to the table's last liner state (w = 0.27), so
+  these heights lie below what they reach and the twin refuses them (tests/twin/test_validation.py).
 
 The new liner is measured exactly (drawing dimension).
 """
