@@ -759,6 +759,86 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
     return torque_drum, n_pw, max_ov, e_el
 
 
+TILE = 256     # particles whose forces are finished, and who are kicked and drifted, together (see compute_forces)
+
+
+@njit(cache=True, error_model="numpy")
+def plan_blocks(nb_start, nb_j, wall_seg, bounds, remote_idx):
+    """Split the particles into ``bounds.shape[0] - 1`` blocks of consecutive particles with equal
+    estimated work (list pairs, plus 4 for a particle that touched the liner last step: a half list gives
+    low indices more pairs), one per thread of compute_forces, and list in ``remote_idx`` the particles
+    that a pair of another block touches (returns how many). Those are finished after all blocks; every
+    other particle is finished by its own block as soon as its forces are complete. Valid until the list
+    or the particle order changes."""
+    n = nb_start.shape[0] - 1
+    nt = bounds.shape[0] - 1
+    bounds[0] = 0
+    if nt == 1:
+        bounds[1] = n
+        return 0
+    total = 0.0
+    for i in range(n):
+        total += 1.0 + (nb_start[i + 1] - nb_start[i]) + (4.0 if wall_seg[i, 0] >= 0 else 0.0)
+    target = total / nt
+    acc = 0.0
+    kb = 1
+    for i in range(n):
+        acc += 1.0 + (nb_start[i + 1] - nb_start[i]) + (4.0 if wall_seg[i, 0] >= 0 else 0.0)
+        while kb < nt and acc >= kb * target:
+            bounds[kb] = i + 1
+            kb += 1
+    while kb <= nt:
+        bounds[kb] = n
+        kb += 1
+    flag = np.zeros(n, np.uint8)
+    for t in range(nt):
+        hi = bounds[t + 1]
+        for i in range(bounds[t], hi):
+            k = nb_start[i + 1] - 1
+            while k >= nb_start[i] and nb_j[k] >= hi:      # rows are sorted by j
+                flag[nb_j[k]] = 1
+                k -= 1
+    m = 0
+    for i in range(n):
+        if flag[i]:
+            remote_idx[m] = i
+            m += 1
+    return m
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _finish(i, fx, fy, fz, tx, ty, tz, cc, mass, gravity, force, torque, coord, free_steps, inv_mass,
+            inv_inertia, kick_half_dt, drift_dt, pos, vel, omg, zimage, pos_ref, length, half):
+    """Store particle i's total force and torque (contacts fx .. tz, plus gravity) and contact count cc;
+    kick (and drift) it as compute_forces describes. Returns its squared displacement since the list
+    build after a drift, else 0."""
+    fy -= mass[i] * gravity
+    force[i, 0] = fx
+    force[i, 1] = fy
+    force[i, 2] = fz
+    torque[i, 0] = tx
+    torque[i, 1] = ty
+    torque[i, 2] = tz
+    coord[i] = cc
+    free_steps[i] = 0 if cc > 0 else free_steps[i] + 1
+    d2 = 0.0
+    if kick_half_dt != 0.0:
+        a = kick_half_dt * inv_mass[i]
+        b = kick_half_dt * inv_inertia[i]
+        if drift_dt != 0.0:
+            a *= 2.0                   # this step's closing and the next step's opening half kick
+            b *= 2.0
+        vel[i, 0] += a * fx
+        vel[i, 1] += a * fy
+        vel[i, 2] += a * fz
+        omg[i, 0] += b * tx
+        omg[i, 1] += b * ty
+        omg[i, 2] += b * tz
+        if drift_dt != 0.0:
+            d2 = _drift(i, drift_dt, pos, vel, zimage, pos_ref, length, half)
+    return d2
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                    nb_start, nb_j, nb_hist,
@@ -768,22 +848,28 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                    wall_seg, wall_hist, wall_hist_new, seg_t, aw_t, finnie_k, kind,
                    cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps, want_energy, diag,
                    fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, kick_half_dt, drift_dt,
-                   zimage, pos_ref, disp_buf):
+                   zimage, pos_ref, disp_buf, bounds, remote_idx, n_remote):
     """Contact and body forces on every particle for the current positions and velocities; with
-    ``kick_half_dt`` != 0 also the closing half kick of velocity Verlet (v += F / m x kick_half_dt), done
-    in the same parallel pass that sums the thread buffers, and with ``drift_dt`` != 0 the opening half
-    kick and the drift of the next step as well (one parallel pass per step less; ``diag[D_DISP2]``
-    then holds the largest squared displacement since the last list build, ``disp_buf`` is scratch).
+    ``kick_half_dt`` != 0 also the closing half kick of velocity Verlet (v += F / m x kick_half_dt), and
+    with ``drift_dt`` != 0 the opening half kick and the drift of the next step as well (one pass over
+    the particles per step; ``diag[D_DISP2]`` then holds the largest squared displacement since the last
+    list build).
 
-    Work is split into ``fbuf.shape[0]`` blocks of consecutive particles, one per thread; each block
+    One pass: the half list has j > i, so once the rows up to i are done no pair adds to particle i
+    any more. Each block of particles is walked in tiles of TILE: the pairs of the tile's rows, the
+    liner contacts of its particles, and then those particles are finished (force stored, kicked,
+    drifted) while their data are still in cache; later rows read only particles j > i, which have not
+    moved yet. Work is split into the ``bounds`` blocks of ``plan_blocks``, one per thread; each block
     writes only its own buffers (``fbuf[t]`` force and torque, ``cbuf[t]`` contact counts, ``dbuf[t]``
     diagnostics, scratch rows ``scr[t]``, ``scr_i[t]``, ``scr_g[t]``, ``wall_hist_new[t]``, and the
-    accumulators below), which
-    are then summed, so the result does not depend on thread timing. (Scratch arrays come from the
-    caller: numba would hoist an allocation out of the parallel loop and the threads would share it.) Pair tables ``ystar, gstar, cdamp, mu, mu_r`` are (n_mat, n_mat); the liner uses row
-    ``liner_mat``. ``bin_rmin[b]`` bounds from below the distance from the axis to the segments of
-    angular bin ``b``. ``coord`` receives the number of contacts of each particle; ``free_steps`` counts, per
-    particle, the steps since its last contact (0 while in contact).
+    accumulators below). A particle that a pair of another block touches (``remote_idx[:n_remote]``) is
+    left to the end, when every block is done, and then finished from the sum of the blocks' buffers
+    (``disp_buf``: scratch); so the result does not depend on thread timing. Every buffer entry is cleared when read.
+    (Scratch arrays come from the caller: numba would hoist an allocation out of the parallel loop and
+    the threads would share it.) Pair tables ``ystar, gstar, cdamp, mu, mu_r`` are (n_mat, n_mat); the
+    liner uses row ``liner_mat``. ``bin_rmin[b]`` bounds from below the distance from the axis to the
+    segments of angular bin ``b``. ``coord`` receives the number of contacts of each particle;
+    ``free_steps`` counts, per particle, the steps since its last contact (0 while in contact).
 
     Per-thread accumulators, summed by the caller when read: ``seg_t[t, 0]`` shear work [J] per liner
     segment (Archard's wear driver); ``seg_t[t, 1]`` the integral of (v . r) |F| f(alpha) dt over
@@ -792,99 +878,69 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
     (bins over [-pi, pi) from the downward vertical, counter-clockwise); ``spec_t[t]`` and ``cspec_t[t]``
     the spectra of finished contacts by pair type (``kind``: 0 ball, 1 rock) and by size class.
     """
-    n = pos.shape[0]
     half = 0.5 * length
     nt = fbuf.shape[0]
     nh = nb_hist.shape[1]
-    # blocks of consecutive particles with equal work, estimated cheaply: list pairs, plus 4 for a
-    # particle that touched the liner last step (a half list gives low indices more pairs, and the start
-    # order correlates index with position)
-    bounds = np.empty(nt + 1, np.int64)
-    work = np.empty(n if nt > 1 else 0)
-    total = 0.0
-    for i in range(n if nt > 1 else 0):
-        wi = 1.0 + (nb_start[i + 1] - nb_start[i]) + (4.0 if wall_seg[i, 0] >= 0 else 0.0)
-        work[i] = wi
-        total += wi
-    target = total / nt
-    acc = 0.0
-    kb = 1
-    bounds[0] = 0
-    for i in range(n if nt > 1 else 0):
-        acc += work[i]
-        while kb < nt and acc >= kb * target:
-            bounds[kb] = i + 1
-            kb += 1
-    while kb <= nt:
-        bounds[kb] = n
-        kb += 1
+    nslots = wall_seg.shape[1]
     for th in prange(nt):
         lo = bounds[th]
         hi = bounds[th + 1]
-        F = fbuf[th]                       # zero on entry: the sum below clears what it has read
+        F = fbuf[th]                       # zero on entry: every entry is cleared when read
         C = cbuf[th]
         spec = spec_t[th]
         class_spec = cspec_t[th]
         angle_wear = aw_t[th]
-        # ---------------- particle–particle ----------------
-        n_pp, max_ov, e_el = _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length,
-                                          nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu,
-                                          mu_r, dt, want_energy, spec, class_spec, spec_par, F, C)
-        # ---------------- particle–liner ----------------
-        nslots = wall_seg.shape[1]
-        torque_drum, n_pw, max_ov, e_el = _liner_forces(
-            lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh, law, ystar, gstar, kn_lin, kt_lin,
-            cdamp, mu, mu_r, liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
-            bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, finnie_k, dt, want_energy, spec,
-            class_spec, spec_par, seg_t[th], angle_wear, scr_i[th], scr[th, 16:16 + nslots], scr_g[th],
-            wall_hist_new[th], F, C, max_ov, e_el)
+        n_pp = 0
+        n_pw = 0
+        max_ov = 0.0
+        e_el = 0.0
+        torque_drum = 0.0
+        d2max = 0.0
+        r = 0                              # next entry of remote_idx
+        while r < n_remote and remote_idx[r] < lo:
+            r += 1
+        for a in range(lo, hi, TILE):
+            b = min(a + TILE, hi)
+            # ---------------- particle–particle ----------------
+            npp, mo, ee = _pair_forces(a, b, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length,
+                                       nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu,
+                                       mu_r, dt, want_energy, spec, class_spec, spec_par, F, C)
+            n_pp += npp
+            if mo > max_ov:
+                max_ov = mo
+            e_el += ee
+            # ---------------- particle–liner ----------------
+            td, npw, max_ov, e_el = _liner_forces(
+                a, b, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh, law, ystar, gstar, kn_lin, kt_lin,
+                cdamp, mu, mu_r, liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
+                bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, finnie_k, dt, want_energy, spec,
+                class_spec, spec_par, seg_t[th], angle_wear, scr_i[th], scr[th, 16:16 + nslots], scr_g[th],
+                wall_hist_new[th], F, C, max_ov, e_el)
+            torque_drum += td
+            n_pw += npw
+            # ---------------- finish the tile's own particles ----------------
+            for i in range(a, b):
+                if r < n_remote and remote_idx[r] == i:
+                    r += 1                 # touched by another block: finished at the end
+                    continue
+                d2 = _finish(i, F[i, 0], F[i, 1], F[i, 2], F[i, 3], F[i, 4], F[i, 5], C[i], mass, gravity, force,
+                             torque, coord, free_steps, inv_mass, inv_inertia, kick_half_dt, drift_dt, pos, vel,
+                             omg, zimage, pos_ref, length, half)
+                F[i, 0] = 0.0
+                F[i, 1] = 0.0
+                F[i, 2] = 0.0
+                F[i, 3] = 0.0
+                F[i, 4] = 0.0
+                F[i, 5] = 0.0
+                C[i] = 0
+                if d2 > d2max:
+                    d2max = d2
         dbuf[th, D_TORQUE_Z] = torque_drum
         dbuf[th, D_MAX_OVERLAP] = max_ov
         dbuf[th, D_N_PP] = n_pp
         dbuf[th, D_N_PW] = n_pw
         dbuf[th, D_ELASTIC_E] = e_el
-    # sum the blocks' buffers
-    for i in prange(n):
-        fx = 0.0
-        fy = -mass[i] * gravity
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        cc = 0
-        for t in range(nt):
-            fx += fbuf[t, i, 0]
-            fy += fbuf[t, i, 1]
-            fz += fbuf[t, i, 2]
-            tx += fbuf[t, i, 3]
-            ty += fbuf[t, i, 4]
-            tz += fbuf[t, i, 5]
-            cc += cbuf[t, i]
-            for q in range(6):
-                fbuf[t, i, q] = 0.0
-            cbuf[t, i] = 0
-        force[i, 0] = fx
-        force[i, 1] = fy
-        force[i, 2] = fz
-        torque[i, 0] = tx
-        torque[i, 1] = ty
-        torque[i, 2] = tz
-        if kick_half_dt != 0.0:
-            a = kick_half_dt * inv_mass[i]
-            b = kick_half_dt * inv_inertia[i]
-            if drift_dt != 0.0:
-                a *= 2.0                   # this step's closing and the next step's opening half kick
-                b *= 2.0
-            vel[i, 0] += a * fx
-            vel[i, 1] += a * fy
-            vel[i, 2] += a * fz
-            omg[i, 0] += b * tx
-            omg[i, 1] += b * ty
-            omg[i, 2] += b * tz
-            if drift_dt != 0.0:
-                disp_buf[i] = _drift(i, drift_dt, pos, vel, zimage, pos_ref, length, half)
-        coord[i] = cc
-        free_steps[i] = 0 if cc > 0 else free_steps[i] + 1
+        dbuf[th, D_DISP2] = d2max
     diag[:] = 0.0
     for t in range(nt):
         diag[D_TORQUE_Z] += dbuf[t, D_TORQUE_Z]
@@ -892,12 +948,35 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
         diag[D_N_PP] += dbuf[t, D_N_PP]
         diag[D_N_PW] += dbuf[t, D_N_PW]
         diag[D_ELASTIC_E] += dbuf[t, D_ELASTIC_E]
-    if kick_half_dt != 0.0 and drift_dt != 0.0:
-        m = 0.0
-        for i in range(n):
-            if disp_buf[i] > m:
-                m = disp_buf[i]
-        diag[D_DISP2] = m
+        diag[D_DISP2] = max(diag[D_DISP2], dbuf[t, D_DISP2])
+    if n_remote > 0:
+        # particles touched by more than one block, from the sum of the blocks' buffers
+        for q in prange(n_remote):
+            i = remote_idx[q]
+            fx = 0.0
+            fy = 0.0
+            fz = 0.0
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+            cc = 0
+            for t in range(nt):
+                fx += fbuf[t, i, 0]
+                fy += fbuf[t, i, 1]
+                fz += fbuf[t, i, 2]
+                tx += fbuf[t, i, 3]
+                ty += fbuf[t, i, 4]
+                tz += fbuf[t, i, 5]
+                cc += cbuf[t, i]
+                for c in range(6):
+                    fbuf[t, i, c] = 0.0
+                cbuf[t, i] = 0
+            disp_buf[q] = _finish(i, fx, fy, fz, tx, ty, tz, cc, mass, gravity, force, torque, coord, free_steps,
+                                  inv_mass, inv_inertia, kick_half_dt, drift_dt, pos, vel, omg, zimage, pos_ref,
+                                  length, half)
+        for q in range(n_remote):
+            if disp_buf[q] > diag[D_DISP2]:
+                diag[D_DISP2] = disp_buf[q]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -1044,6 +1123,93 @@ def sample_charge(pos, vel, mass, free_steps, free_min_steps, r_annulus_in, r_an
 N_SAMPLE_COLS = 10
 
 
+@njit(cache=True, error_model="numpy")
+def spatial_order(pos, box_half, cell_size, ncx, ncy, ncz, key_count):
+    """A permutation (new slot -> old index) that puts the particles in the order of their cells, the
+    axial cell slowest, then x, then y (a stable counting sort: ties keep their old order, so the order
+    is a function of the positions alone). Particles that touch are then close in memory, and so are
+    the data a contact reads and writes for both of its particles; along a long slice the blocks of
+    consecutive particles that the threads own become slabs across the axis. ``key_count``: scratch of
+    ncx * ncy * ncz + 1 integers."""
+    n = pos.shape[0]
+    key = np.empty(n, np.int64)
+    key_count[:] = 0
+    for i in range(n):
+        cx = min(max(int((pos[i, 0] + box_half) / cell_size), 0), ncx - 1)
+        cy = min(max(int((pos[i, 1] + box_half) / cell_size), 0), ncy - 1)
+        cz = min(max(int(pos[i, 2] / cell_size), 0), ncz - 1)
+        k = (cz * ncx + cx) * ncy + cy
+        key[i] = k
+        key_count[k + 1] += 1
+    for k in range(key_count.shape[0] - 1):
+        key_count[k + 1] += key_count[k]
+    perm = np.empty(n, np.int64)
+    for i in range(n):
+        perm[key_count[key[i]]] = i
+        key_count[key[i]] += 1
+    return perm
+
+
+@njit(cache=True, error_model="numpy")
+def remap_list(inv, old_start, old_j, old_hist, new_start, new_j, new_hist):
+    """The half list (j > i, rows sorted by j) of the same pairs, with their history, after particle
+    ``i`` became particle ``inv[i]``. A pair whose two particles swap order (the row is the lower
+    index) keeps its history with the tangential spring reversed: the spring is that of the row's
+    particle relative to the other one. Nothing is lost, so the next step sees the same contacts."""
+    n = inv.shape[0]
+    nh = old_hist.shape[1]
+    npairs = old_start[n]
+    for i in range(n + 1):
+        new_start[i] = 0
+    for i in range(n):
+        a = inv[i]
+        for k in range(old_start[i], old_start[i + 1]):
+            b = inv[old_j[k]]
+            new_start[min(a, b) + 1] += 1
+    for i in range(n):
+        new_start[i + 1] += new_start[i]
+    fill = new_start[:n].copy()
+    for i in range(n):
+        a = inv[i]
+        for k in range(old_start[i], old_start[i + 1]):
+            b = inv[old_j[k]]
+            sign = 1.0
+            if b < a:
+                row = b
+                other = a
+                sign = -1.0
+            else:
+                row = a
+                other = b
+            p = fill[row]
+            fill[row] += 1
+            new_j[p] = other
+            for c in range(nh):
+                new_hist[p, c] = old_hist[k, c]
+            for c in range(min(nh, 3)):
+                new_hist[p, c] *= sign
+    # sort each row by j, carrying the history
+    tmp = np.empty(nh)
+    for r in range(n):
+        for p in range(new_start[r] + 1, new_start[r + 1]):
+            jj = new_j[p]
+            q = p - 1
+            while q >= new_start[r] and new_j[q] > jj:
+                q -= 1
+            q += 1
+            if q < p:
+                for c in range(nh):
+                    tmp[c] = new_hist[p, c]
+                for m in range(p, q, -1):
+                    new_j[m] = new_j[m - 1]
+                    for c in range(nh):
+                        new_hist[m, c] = new_hist[m - 1, c]
+                new_j[q] = jj
+                for c in range(nh):
+                    new_hist[q, c] = tmp[c]
+    return npairs
+
+
 @njit(cache=True, error_model="numpy", parallel=True)
 def take_list(npairs, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b, pos, pos_ref):
     """Make the freshly built list (``*_b``) the current one and remember the positions it was built at."""
@@ -1070,7 +1236,8 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
               r_inner_min, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t,
               aw_t, finnie_k, kind, cls, spec_t, cspec_t, spec_par, coord, free_steps, free_min_steps,
               sample_every, sample_out, angle_hist, r_ann_in, r_ann_out,
-              omega_tol, phi_prev, phi_turned, overlap_limit, state, fbuf, cbuf, dbuf, scr, scr_i, scr_g):
+              omega_tol, phi_prev, phi_turned, overlap_limit, state, fbuf, cbuf, dbuf, scr, scr_i, scr_g,
+              bounds, remote_idx):
     """Advance up to ``nsteps`` velocity-Verlet steps (kick-drift-kick).
 
     ``state`` (float64[8]): [0] drum angle [rad], [1] list rebuilds, [2] pairs in list, [3] status
@@ -1092,6 +1259,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
     interval_sum = 0.0
     interval_n = 0
     disp_buf = np.empty(pos.shape[0])
+    n_remote = plan_blocks(nb_start, nb_j, wall_seg, bounds, remote_idx)   # (the list may be new)
     pending = False          # this step's opening kick and drift were done with the last step's forces
     disp2 = 0.0
     for s in range(nsteps):
@@ -1116,6 +1284,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
                 state[7] = nsample
                 return
             take_list(npairs, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b, pos, pos_ref)
+            n_remote = plan_blocks(nb_start, nb_j, wall_seg, bounds, remote_idx)
             state[1] += 1
             state[2] = npairs
         is_sample = sample_every > 0 and (step0 + s + 1) % sample_every == 0
@@ -1129,7 +1298,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
                        bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t, aw_t,
                        finnie_k, kind, cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps,
                        is_sample, diag, fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, half_dt,
-                       drift_dt, zimage, pos_ref, disp_buf)
+                       drift_dt, zimage, pos_ref, disp_buf, bounds, remote_idx, n_remote)
         if merge:
             disp2 = diag[D_DISP2]
             pending = True

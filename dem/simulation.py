@@ -23,6 +23,15 @@ from .errors import InputError, SimulationError
 # fraction of the drum's
 COROTATION_TOLERANCE = 0.10
 ANGLE_BINS = 180
+# Particles are kept in the order of their cells while a run lasts (see Simulation._sort_spatially):
+# re-sorted every SORT_EVERY_STEPS steps (the default of LAMMPS's atom_modify sort), in runs of at least
+# SORT_MIN_STEPS steps; between runs they are back in the order they were given.
+SORT_EVERY_STEPS = 1000
+SORT_MIN_STEPS = 100
+# per-particle arrays, permuted together when the particles are re-ordered
+PER_PARTICLE = ("pos", "vel", "omg", "force", "torque", "radius", "mass", "inertia", "inv_mass", "inv_inertia",
+                "mat", "zimage", "pos_ref", "kind", "classes", "coord", "free_steps", "wall_seg", "wall_hist",
+                "phi_prev", "phi_turned", "_order")
 
 
 @dataclass(frozen=True)
@@ -139,7 +148,7 @@ class Simulation:
         self.kind_of_class = [c.kind for c in case.charge]
         rho = np.array([case.materials[c.material].density_kg_m3 for c in case.charge])
         self.n = n
-        self.classes = cls
+        self.classes = cls.copy()           # re-ordered in place during runs: never the caller's array
         self.pos = pos
         self.vel = (np.zeros((n, 3)) if velocities_m_s is None
                     else np.ascontiguousarray(velocities_m_s, np.float64).copy())
@@ -188,6 +197,8 @@ class Simulation:
         self.spec_t = np.zeros((nt, len(K.PAIR_TYPES), len(K.SPEC_COMPONENTS), 4, sp.bins + 2))
         self.cspec_t = np.zeros((nt, len(case.charge), 2, sp.bins + 2))
         self.fbuf = np.zeros((nt, n, 6))
+        self.bounds = np.zeros(nt + 1, np.int64)            # thread blocks (dem._kernels.plan_blocks)
+        self.remote_idx = np.zeros(n, np.int64)
         self.cbuf = np.zeros((nt, n), np.int32)
         self.dbuf = np.zeros((nt, K.N_DIAG))
         # per-thread scratch, rows padded to 256 bytes so that threads never share a cache line
@@ -210,6 +221,8 @@ class Simulation:
         self.aw_t = np.zeros((self.nthreads, 2, ANGLE_BINS))
         self.phi_prev = np.arctan2(pos[:, 1], pos[:, 0])
         self.phi_turned = np.zeros(n)
+        self._order = np.arange(n)           # the given index of the particle in each slot
+        self._key_count = None
         self._build_list()
         self._initial_forces()
 
@@ -308,7 +321,37 @@ class Simulation:
                          self.spec_par, 0.0, self.force, self.torque, self.coord, np.zeros_like(self.free_steps),
                          False, diag, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g,
                          self.inv_mass, self.inv_inertia, 0.0, 0.0, self.zimage, self.pos_ref,
-                         np.empty(self.n))
+                         np.empty(self.n), self.bounds, self.remote_idx,
+                         K.plan_blocks(self.nb_start, self.nb_j, self.wall_seg, self.bounds, self.remote_idx))
+
+    # ------------------------------------------------------------------ particle order
+    def _reorder(self, perm):
+        """Put the particle of slot ``perm[k]`` into slot k: every per-particle array, and the neighbour
+        list with its contact history (``dem._kernels.remap_list``), so the next step is the same."""
+        for name in PER_PARTICLE:
+            a = getattr(self, name)
+            a[...] = a[perm]
+        inv = np.empty_like(perm)
+        inv[perm] = np.arange(perm.shape[0])
+        K.remap_list(inv, self.nb_start, self.nb_j, self.nb_hist, self.nb_start_b, self.nb_j_b, self.nb_hist_b)
+        self.nb_start, self.nb_start_b = self.nb_start_b, self.nb_start
+        self.nb_j, self.nb_j_b = self.nb_j_b, self.nb_j
+        self.nb_hist, self.nb_hist_b = self.nb_hist_b, self.nb_hist
+
+    def _sort_spatially(self):
+        """Re-order the particles by cell (``dem._kernels.spatial_order``). As a run goes on the charge
+        circulates and particles that touch drift apart in memory; at 1e5 particles in random order a
+        step costs about 1.45 x that in cell order (BENCHMARKS.md, issue 4)."""
+        ncx, ncy, ncz = self.cell_count.shape
+        if self._key_count is None:
+            self._key_count = np.zeros(ncx * ncy * ncz + 1, np.int64)
+        perm = K.spatial_order(self.pos, self.box_half, self.cell_size, ncx, ncy, ncz, self._key_count)
+        self._reorder(perm)
+
+    def _restore_order(self):
+        """Back to the order the particles were given in (slot k holds particle k)."""
+        if np.any(self._order != np.arange(self.n)):
+            self._reorder(np.argsort(self._order))
 
     # ------------------------------------------------------------------ running
     @property
@@ -335,7 +378,21 @@ class Simulation:
         chunk = max(50, min(n_steps, int(3e6 / self.n)))
         done = 0
         R_escape = self.case.profile.max_radius_m() + 2.0 * float(self.radius.max())
+        sort = n_steps >= SORT_MIN_STEPS
+        since_sort = SORT_EVERY_STEPS
+        try:
+            return self._run_chunks(n_steps, omega_drum_rad_s, sample_every, progress, samples, chunk, R_escape,
+                                    sort, since_sort)
+        finally:
+            self._restore_order()
+
+    def _run_chunks(self, n_steps, omega_drum_rad_s, sample_every, progress, samples, chunk, R_escape, sort,
+                    since_sort):
+        done = 0
         while done < n_steps:
+            if sort and since_sort >= SORT_EVERY_STEPS:
+                self._sort_spatially()
+                since_sort = 0
             todo = min(chunk, n_steps - done)
             # keep sampling aligned: the step counter passed to the kernel is relative to this run
             K.run_steps(todo, done, self.dt, self.case.slice_length_m, self.gravity, self.box_half, self.skin,
@@ -351,9 +408,11 @@ class Simulation:
                         self.coord,
                         self.free_steps, self.free_min_steps, int(sample_every), samples, self.angle_hist, self.r_annulus[0], self.r_annulus[1],
                         COROTATION_TOLERANCE, self.phi_prev, self.phi_turned, self.case.numerics.overlap_limit,
-                        self.state, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g)
+                        self.state, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g,
+                        self.bounds, self.remote_idx)
             steps = int(self.state[4])
             done += steps
+            since_sort += steps
             self.steps_done += steps
             self.time_s += steps * self.dt
             if progress is not None:
