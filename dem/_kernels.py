@@ -304,26 +304,39 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, cdamp):
-    """Return (normal force per overlap kn, gamma_n, tangential stiffness kt, gamma_t)."""
+def _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, cn, ct):
+    """Return (normal force per overlap kn, gamma_n, tangential stiffness kt, gamma_t). ``cn``, ``ct``:
+    the dashpot coefficients of ``damping_coefficients`` (gamma = c sqrt(m* sqrt(R* d)) for Hertz,
+    c sqrt(m*) for the linear law), so that both dashpots take one square root per contact."""
     if law == LAW_HERTZ:
         sq = math.sqrt(rstar * delta)
         kn = 4.0 / 3.0 * ystar * sq
-        sn = 2.0 * ystar * sq
         kt = 8.0 * gstar * sq
-        gn = 2.0 * 0.9128709291752769 * cdamp * math.sqrt(sn * mstar)   # sqrt(5/6)
-        gt = 2.0 * 0.9128709291752769 * cdamp * math.sqrt(kt * mstar)
+        q = math.sqrt(sq * mstar)
     else:
         kn = kn_lin
         kt = kt_lin
-        gn = 2.0 * cdamp * math.sqrt(kn * mstar)
-        gt = 2.0 * cdamp * math.sqrt(kt * mstar)
-    return kn, gn, kt, gt
+        q = math.sqrt(mstar)
+    return kn, cn * q, kt, ct * q
+
+
+def damping_coefficients(law, ystar, gstar, cdamp, kn_lin, kt_lin):
+    """(2, n_mat, n_mat) coefficients c of the normal and tangential dashpots: Hertz, gamma = c sqrt(m*
+    sqrt(R* d)) from gamma_n = 2 sqrt(5/6) c_damp sqrt(Sn m*) with Sn = 2 Y* sqrt(R* d), and gamma_t
+    likewise with St = 8 G* sqrt(R* d); linear, gamma = c sqrt(m*) from gamma = 2 c_damp sqrt(k m*)."""
+    if law == LAW_HERTZ:
+        f = 2.0 * 0.9128709291752769                                   # 2 sqrt(5/6)
+        cn = f * cdamp * np.sqrt(2.0 * ystar)
+        ct = f * cdamp * np.sqrt(8.0 * gstar)
+    else:
+        cn = 2.0 * cdamp * math.sqrt(kn_lin)
+        ct = 2.0 * cdamp * math.sqrt(kt_lin)
+    return np.ascontiguousarray(np.stack([cn, ct]), np.float64)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
-             ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, ieff, dt, h0, h1, h2):
+             ystar, gstar, kn_lin, kt_lin, cn, ct, mu, mu_r, ieff, dt, h0, h1, h2):
     """Forces of one contact. n points from the partner to particle i; vr is the velocity of i
     relative to the partner at the contact point, wr the relative angular velocity, h the stored
     tangential spring.
@@ -333,7 +346,7 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
     function costs a reference count increment and decrement (atomic) per call, and an output array
     that may alias the force buffers keeps its values out of registers.
     """
-    kn, gn, kt, gt = _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, cdamp)
+    kn, gn, kt, gt = _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, cn, ct)
     vn = vrx * nx + vry * ny + vrz * nz
     fn = kn * delta - gn * vn                      # not clipped at zero (as LIGGGHTS)
     vtx = vrx - vn * nx
@@ -368,9 +381,10 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
             ftz *= s
         # the spring alone carries the Coulomb force while sliding
         if kt > 0.0:
-            h0 = -ftx / kt
-            h1 = -fty / kt
-            h2 = -ftz / kt
+            ikt = -1.0 / kt
+            h0 = ftx * ikt
+            h1 = fty * ikt
+            h2 = ftz * ikt
     # rolling resistance (constant directional torque), about the tangent plane only
     trx = 0.0
     try_ = 0.0
@@ -428,116 +442,229 @@ def _record_collision(spec, class_spec, spec_par, ptype, e_n, e_t, mass_ref, cls
                 class_spec[cls_ref, 1, b] += e
 
 
+PAIR_RUN = 256  # list entries measured before their contacts are computed (see _pair_forces)
+# row length of the gathered contact scratch: 8 doubles past the run, so that the rows do not start 4 kB
+# apart (the same L1 set: 27 rows at 2 kB strides overflow its 12 ways, and gathering then took 90 ns a
+# contact, against 25 ns)
+G_ROW = PAIR_RUN + 8
+G_IN = 27      # rows of the gathered contact inputs (see _pair_forces)
+G_OUT = 16     # rows of the contact results
+
+
+@njit(cache=True, error_model="numpy")
+def _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt):
+    """Particle–particle contacts ``0:m`` from the gathered columns of ``g_in`` (flat, row r of contact c
+    at r * G_ROW + c: a constant row length lets the compiler see that the rows do not overlap, which
+    it cannot for a 2D array with run-time strides; rows: separation i - j
+    (3), radii, masses, v_i - v_j (3), w_i (3), w_j (3), tangential spring (3), Y*, G*, dashpot
+    coefficients (2), mu, mu_r, moments of inertia) into ``g_out`` (rows: force on i (3), torque on i
+    (3), torque on j (3), new spring (3), normal dashpot power, Ft . vt, elastic energy, overlap /
+    smaller radius). No memory is shared between contacts, so the loop is vectorised; the branches of
+    ``_contact`` become selects."""
+    for c in range(m):
+        dx = g_in[0 * G_ROW + c]
+        dy = g_in[1 * G_ROW + c]
+        dz = g_in[2 * G_ROW + c]
+        ri = g_in[3 * G_ROW + c]
+        rj = g_in[4 * G_ROW + c]
+        rsum = ri + rj
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        delta = rsum - d
+        inv = 1.0 / d
+        nx = dx * inv
+        ny = dy * inv
+        nz = dz * inv
+        # lever arms to the contact point
+        ai = ri - 0.5 * delta
+        aj = rj - 0.5 * delta
+        wix = g_in[10 * G_ROW + c]
+        wiy = g_in[11 * G_ROW + c]
+        wiz = g_in[12 * G_ROW + c]
+        wjx = g_in[13 * G_ROW + c]
+        wjy = g_in[14 * G_ROW + c]
+        wjz = g_in[15 * G_ROW + c]
+        # v_rel = v_i + w_i x (-ai n) - v_j - w_j x (aj n)
+        cwx = -(ai * (wiy * nz - wiz * ny) + aj * (wjy * nz - wjz * ny))
+        cwy = -(ai * (wiz * nx - wix * nz) + aj * (wjz * nx - wjx * nz))
+        cwz = -(ai * (wix * ny - wiy * nx) + aj * (wjx * ny - wjy * nx))
+        vrx = g_in[7 * G_ROW + c] + cwx
+        vry = g_in[8 * G_ROW + c] + cwy
+        vrz = g_in[9 * G_ROW + c] + cwz
+        mi_ = g_in[5 * G_ROW + c]
+        mj_ = g_in[6 * G_ROW + c]
+        rstar = ri * rj / rsum
+        mstar = mi_ * mj_ / (mi_ + mj_)
+        mur = g_in[24 * G_ROW + c]
+        ii_ = g_in[25 * G_ROW + c]
+        ij_ = g_in[26 * G_ROW + c]
+        ieff = ii_ * ij_ / (ii_ + ij_) if mur > 0.0 else 0.0
+        fn, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
+            law, delta, nx, ny, nz, vrx, vry, vrz, wix - wjx, wiy - wjy, wiz - wjz,
+            rstar, mstar, g_in[19 * G_ROW + c], g_in[20 * G_ROW + c], kn_lin, kt_lin, g_in[21 * G_ROW + c], g_in[22 * G_ROW + c],
+            g_in[23 * G_ROW + c], mur, ieff, dt, g_in[16 * G_ROW + c], g_in[17 * G_ROW + c], g_in[18 * G_ROW + c])
+        # torque of the tangential force: (-ai n) x F on i, (aj n) x (-F) on j
+        tx = ny * fz - nz * fy
+        ty = nz * fx - nx * fz
+        tz = nx * fy - ny * fx
+        g_out[0 * G_ROW + c] = fx
+        g_out[1 * G_ROW + c] = fy
+        g_out[2 * G_ROW + c] = fz
+        g_out[3 * G_ROW + c] = -ai * tx + trx
+        g_out[4 * G_ROW + c] = -ai * ty + try_
+        g_out[5 * G_ROW + c] = -ai * tz + trz
+        g_out[6 * G_ROW + c] = -aj * tx - trx
+        g_out[7 * G_ROW + c] = -aj * ty - try_
+        g_out[8 * G_ROW + c] = -aj * tz - trz
+        g_out[9 * G_ROW + c] = h0
+        g_out[10 * G_ROW + c] = h1
+        g_out[11 * G_ROW + c] = h2
+        g_out[12 * G_ROW + c] = p_dm
+        g_out[13 * G_ROW + c] = ftv
+        g_out[14 * G_ROW + c] = e_c
+        rmin = ri if ri < rj else rj
+        g_out[15 * G_ROW + c] = delta / rmin
+
+
 @njit(cache=True, error_model="numpy")
 def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length, nb_start, nb_j, nb_hist,
-                 law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, dt, want_energy, spec, class_spec, spec_par,
-                 F, C):
+                 law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, dt, want_energy, spec, class_spec, spec_par,
+                 F, C, cand, g_in, g_out):
     """Particle–particle forces of the rows ``lo:hi`` of the half list, added to the block's buffers
     ``F`` (force, torque) and ``C`` (contacts); returns (contacts, largest overlap / smaller radius,
     elastic energy). A function of its own, not inlined, so that the compiler allocates the registers of
-    this loop alone (inside the parallel body of compute_forces it spilled most of its values)."""
+    this loop alone (inside the parallel body of compute_forces it spilled most of its values).
+
+    Two phases over runs of list entries: the first measures each pair's distance and writes the ones
+    in contact into ``cand`` (scratch, (2, m): entry and row) without a branch, and clears the history
+    of pairs apart (rarely anything to clear); the second gathers what the contacts need into the
+    rows of ``g_in`` (scratch, G_IN x G_ROW), computes them all in one loop that the compiler turns
+    into SIMD instructions (``_pair_batch``, into ``g_out``), and adds the results to the particles. The
+    contact arithmetic is the same, operation by operation, as one contact at a time, and the sums are
+    made in the same order, so the result is the same bit for bit."""
     half = 0.5 * length
     nh = nb_hist.shape[1]
     max_ov = 0.0
     n_pp = 0
     e_el = 0.0
-    # indices as unsigned integers: no test for negative (wrap-around) indices at each access
-    for i_ in range(lo, hi):
-        i = np.uint64(i_)
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        ri = radius[i]
-        mi = np.uint64(mat[i])
-        for k_ in range(nb_start[i], nb_start[i + np.uint64(1)]):
-            k = np.uint64(k_)
-            j = np.uint64(nb_j[k])
-            dx = xi - pos[j, 0]
-            dy = yi - pos[j, 1]
-            dz = _min_image(zi - pos[j, 2], length, half)
-            rj = radius[j]
-            rsum = ri + rj
-            d2 = dx * dx + dy * dy + dz * dz
-            if d2 >= rsum * rsum:
-                if nh > H_ET and (nb_hist[k, H_EN] > 0.0 or nb_hist[k, H_ET] > 0.0):
-                    kk = kind[i] + kind[j]
-                    ref = i if mass[i] < mass[j] else j
-                    if kk == 1:
-                        ref = i if kind[i] == 1 else j                # the rock of a ball-rock pair
-                    _record_collision(spec, class_spec, spec_par, kk, nb_hist[k, H_EN], nb_hist[k, H_ET],
-                                      mass[ref], cls[ref])
-                # (column by column: a loop over the columns compiles to a call of memset per pair)
-                nb_hist[k, 0] = 0.0
-                nb_hist[k, 1] = 0.0
-                nb_hist[k, 2] = 0.0
+    cap = cand.shape[1]
+    i_ = lo
+    k_ = nb_start[lo]
+    while i_ < hi:
+        # ---- phase 1: the next run of list entries, the touching ones into cand ----
+        m = 0
+        while i_ < hi and m < cap:
+            i = np.uint64(i_)
+            xi = pos[i, 0]
+            yi = pos[i, 1]
+            zi = pos[i, 2]
+            ri = radius[i]
+            row_end = nb_start[i + np.uint64(1)]
+            while k_ < row_end and m < cap:
+                k = np.uint64(k_)
+                j = np.uint64(nb_j[k])
+                dx = xi - pos[j, 0]
+                dy = yi - pos[j, 1]
+                dz = _min_image(zi - pos[j, 2], length, half)
+                rsum = ri + radius[j]
+                apart = dx * dx + dy * dy + dz * dz >= rsum * rsum
+                cand[0, m] = k_
+                cand[1, m] = i_
+                m += 0 if apart else 1
+                # (non-short-circuit tests: the branch below is taken only when a contact has just ended)
+                held = (nb_hist[k, 0] != 0.0) | (nb_hist[k, 1] != 0.0) | (nb_hist[k, 2] != 0.0)
                 if nh > H_ET:
-                    nb_hist[k, H_EN] = 0.0
-                    nb_hist[k, H_ET] = 0.0
-                continue
-            d = math.sqrt(d2)
-            delta = rsum - d
-            inv = 1.0 / d
-            nx = dx * inv
-            ny = dy * inv
-            nz = dz * inv
-            # lever arms to the contact point
-            ai = ri - 0.5 * delta
-            aj = rj - 0.5 * delta
-            # v_rel = v_i + w_i x (-ai n) - v_j - w_j x (aj n)
-            cwx = -(ai * (omg[i, 1] * nz - omg[i, 2] * ny) + aj * (omg[j, 1] * nz - omg[j, 2] * ny))
-            cwy = -(ai * (omg[i, 2] * nx - omg[i, 0] * nz) + aj * (omg[j, 2] * nx - omg[j, 0] * nz))
-            cwz = -(ai * (omg[i, 0] * ny - omg[i, 1] * nx) + aj * (omg[j, 0] * ny - omg[j, 1] * nx))
-            vrx = vel[i, 0] - vel[j, 0] + cwx
-            vry = vel[i, 1] - vel[j, 1] + cwy
-            vrz = vel[i, 2] - vel[j, 2] + cwz
+                    held = held | (nb_hist[k, H_EN] != 0.0) | (nb_hist[k, H_ET] != 0.0)
+                if apart & held:
+                    if nh > H_ET and (nb_hist[k, H_EN] > 0.0 or nb_hist[k, H_ET] > 0.0):
+                        kk = kind[i] + kind[j]
+                        ref = i if mass[i] < mass[j] else j
+                        if kk == 1:
+                            ref = i if kind[i] == 1 else j            # the rock of a ball-rock pair
+                        _record_collision(spec, class_spec, spec_par, kk, nb_hist[k, H_EN], nb_hist[k, H_ET],
+                                          mass[ref], cls[ref])
+                    # (column by column: a loop over the columns compiles to a call of memset per pair)
+                    nb_hist[k, 0] = 0.0
+                    nb_hist[k, 1] = 0.0
+                    nb_hist[k, 2] = 0.0
+                    if nh > H_ET:
+                        nb_hist[k, H_EN] = 0.0
+                        nb_hist[k, H_ET] = 0.0
+                k_ += 1
+            if k_ >= row_end:
+                i_ += 1
+        # ---- phase 2: gather the run's contacts, compute them together, add them up ----
+        for c in range(m):
+            k = np.uint64(cand[0, c])
+            i = np.uint64(cand[1, c])
+            j = np.uint64(nb_j[k])
+            mi = np.uint64(mat[i])
             mj = np.uint64(mat[j])
-            rstar = ri * rj / rsum
-            mstar = mass[i] * mass[j] / (mass[i] + mass[j])
-            ieff = inertia[i] * inertia[j] / (inertia[i] + inertia[j])
-            fn, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
-                law, delta, nx, ny, nz, vrx, vry, vrz,
-                omg[i, 0] - omg[j, 0], omg[i, 1] - omg[j, 1], omg[i, 2] - omg[j, 2],
-                rstar, mstar, ystar[mi, mj], gstar[mi, mj], kn_lin, kt_lin, cdamp[mi, mj],
-                mu[mi, mj], mu_r[mi, mj], ieff, dt, nb_hist[k, 0], nb_hist[k, 1], nb_hist[k, 2])
-            nb_hist[k, 0] = h0
-            nb_hist[k, 1] = h1
-            nb_hist[k, 2] = h2
+            g_in[0 * G_ROW + c] = pos[i, 0] - pos[j, 0]
+            g_in[1 * G_ROW + c] = pos[i, 1] - pos[j, 1]
+            g_in[2 * G_ROW + c] = _min_image(pos[i, 2] - pos[j, 2], length, half)
+            g_in[3 * G_ROW + c] = radius[i]
+            g_in[4 * G_ROW + c] = radius[j]
+            g_in[5 * G_ROW + c] = mass[i]
+            g_in[6 * G_ROW + c] = mass[j]
+            g_in[7 * G_ROW + c] = vel[i, 0] - vel[j, 0]
+            g_in[8 * G_ROW + c] = vel[i, 1] - vel[j, 1]
+            g_in[9 * G_ROW + c] = vel[i, 2] - vel[j, 2]
+            g_in[10 * G_ROW + c] = omg[i, 0]
+            g_in[11 * G_ROW + c] = omg[i, 1]
+            g_in[12 * G_ROW + c] = omg[i, 2]
+            g_in[13 * G_ROW + c] = omg[j, 0]
+            g_in[14 * G_ROW + c] = omg[j, 1]
+            g_in[15 * G_ROW + c] = omg[j, 2]
+            g_in[16 * G_ROW + c] = nb_hist[k, 0]
+            g_in[17 * G_ROW + c] = nb_hist[k, 1]
+            g_in[18 * G_ROW + c] = nb_hist[k, 2]
+            g_in[19 * G_ROW + c] = ystar[mi, mj]
+            g_in[20 * G_ROW + c] = gstar[mi, mj]
+            g_in[21 * G_ROW + c] = gcoef[0, mi, mj]
+            g_in[22 * G_ROW + c] = gcoef[1, mi, mj]
+            g_in[23 * G_ROW + c] = mu[mi, mj]
+            g_in[24 * G_ROW + c] = mu_r[mi, mj]
+            g_in[25 * G_ROW + c] = inertia[i]
+            g_in[26 * G_ROW + c] = inertia[j]
+        _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt)
+        for c in range(m):
+            k = np.uint64(cand[0, c])
+            i = np.uint64(cand[1, c])
+            j = np.uint64(nb_j[k])
+            nb_hist[k, 0] = g_out[9 * G_ROW + c]
+            nb_hist[k, 1] = g_out[10 * G_ROW + c]
+            nb_hist[k, 2] = g_out[11 * G_ROW + c]
             if nh > H_ET:
                 # energy taken from the relative motion: normal = dashpot work (the spring returns its
                 # energy by the end of the contact); tangential = signed work of Ft, which includes
                 # whatever the spring still holds when the contact ends (dropped with the history)
-                nb_hist[k, H_EN] += p_dm * dt
-                nb_hist[k, H_ET] -= ftv * dt
-            F[i, 0] += fx
-            F[i, 1] += fy
-            F[i, 2] += fz
-            F[j, 0] -= fx
-            F[j, 1] -= fy
-            F[j, 2] -= fz
-            # torque of the tangential force: (-ai n) x F on i, (aj n) x (-F) on j
-            tx = ny * fz - nz * fy
-            ty = nz * fx - nx * fz
-            tz = nx * fy - ny * fx
-            F[i, 3] += -ai * tx + trx
-            F[i, 4] += -ai * ty + try_
-            F[i, 5] += -ai * tz + trz
-            F[j, 3] += -aj * tx - trx
-            F[j, 4] += -aj * ty - try_
-            F[j, 5] += -aj * tz - trz
+                nb_hist[k, H_EN] += g_out[12 * G_ROW + c] * dt
+                nb_hist[k, H_ET] -= g_out[13 * G_ROW + c] * dt
+            F[i, 0] += g_out[0 * G_ROW + c]
+            F[i, 1] += g_out[1 * G_ROW + c]
+            F[i, 2] += g_out[2 * G_ROW + c]
+            F[j, 0] -= g_out[0 * G_ROW + c]
+            F[j, 1] -= g_out[1 * G_ROW + c]
+            F[j, 2] -= g_out[2 * G_ROW + c]
+            F[i, 3] += g_out[3 * G_ROW + c]
+            F[i, 4] += g_out[4 * G_ROW + c]
+            F[i, 5] += g_out[5 * G_ROW + c]
+            F[j, 3] += g_out[6 * G_ROW + c]
+            F[j, 4] += g_out[7 * G_ROW + c]
+            F[j, 5] += g_out[8 * G_ROW + c]
             C[i] += 1
             C[j] += 1
-            n_pp += 1
-            rmin = ri if ri < rj else rj
-            if delta / rmin > max_ov:
-                max_ov = delta / rmin
+            if g_out[15 * G_ROW + c] > max_ov:
+                max_ov = g_out[15 * G_ROW + c]
             if want_energy:
-                e_el += e_c
+                e_el += g_out[14 * G_ROW + c]
+        n_pp += m
     return n_pp, max_ov, e_el
 
 
 @njit(cache=True, error_model="numpy")
 def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh,
-                  law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r, liner_mat,
+                  law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, liner_mat,
                   seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin, r_inner_min,
                   theta, omega_drum, wall_seg, wall_hist, finnie_k, dt, want_energy, spec, class_spec, spec_par,
                   seg_w, angle_wear, c_seg, c_del, c_geo, wh, F, C, max_ov, e_el):
@@ -560,11 +687,12 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
         ri = radius[i]
         rr = math.sqrt(xi * xi + yi * yi)
         if rr < r_inner_min - ri:
-            for s in range(nslots):
-                if wall_seg[i, s] >= 0 and nh > H_ET:
-                    _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
-                                      wall_hist[i, s, H_ET], mass[i], cls[i])
-                wall_seg[i, s] = -1
+            if wall_seg[i, 0] != -1:           # (slots fill from the first: all free when it is)
+                for s in range(nslots):
+                    if wall_seg[i, s] >= 0 and nh > H_ET:
+                        _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
+                                          wall_hist[i, s, H_ET], mass[i], cls[i])
+                    wall_seg[i, s] = -1
             continue
         # position in the drum frame (rotate by -theta)
         px = ct * xi + st * yi
@@ -703,7 +831,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
             fn_w, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
                 law, delta, nx, ny, 0.0, vrx, vry, vrz, omg[i, 0], omg[i, 1], omg[i, 2] - omega_drum,
                 ri, mass[i], ystar[mi, liner_mat], gstar[mi, liner_mat], kn_lin, kt_lin,
-                cdamp[mi, liner_mat], mu[mi, liner_mat], mu_r[mi, liner_mat], inertia[i],
+                gcoef[0, mi, liner_mat], gcoef[1, mi, liner_mat], mu[mi, liner_mat], mu_r[mi, liner_mat], inertia[i],
                 dt, wh[c, 0], wh[c, 1], wh[c, 2])
             wh[c, 0] = h0
             wh[c, 1] = h1
@@ -740,7 +868,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
                 angle_wear[1, wb] += -vn_w * fmag * f_alpha * dt
             C[i] += 1
             n_pw += 1
-            if delta / ri > max_ov:
+            if delta > max_ov * ri:
                 max_ov = delta / ri
             if want_energy:
                 e_el += e_c
@@ -759,7 +887,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
     return torque_drum, n_pw, max_ov, e_el
 
 
-TILE = 256     # particles whose forces are finished, and who are kicked and drifted, together (see compute_forces)
+TILE = 1024     # particles whose forces are finished, and who are kicked and drifted, together (see compute_forces)
 
 
 @njit(cache=True, error_model="numpy")
@@ -842,13 +970,13 @@ def _finish(i, fx, fy, fz, tx, ty, tz, cc, mass, gravity, force, torque, coord, 
 @njit(cache=True, error_model="numpy", parallel=True)
 def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                    nb_start, nb_j, nb_hist,
-                   law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
+                   law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r,
                    liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex,
                    bin_start, bin_items, bin_rmin, r_inner_min, theta, omega_drum,
                    wall_seg, wall_hist, wall_hist_new, seg_t, aw_t, finnie_k, kind,
                    cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps, want_energy, diag,
                    fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, kick_half_dt, drift_dt,
-                   zimage, pos_ref, disp_buf, bounds, remote_idx, n_remote):
+                   zimage, pos_ref, disp_buf, bounds, remote_idx, n_remote, scr_c, scr_gin, scr_gout):
     """Contact and body forces on every particle for the current positions and velocities; with
     ``kick_half_dt`` != 0 also the closing half kick of velocity Verlet (v += F / m x kick_half_dt), and
     with ``drift_dt`` != 0 the opening half kick and the drift of the next step as well (one pass over
@@ -861,12 +989,13 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
     drifted) while their data are still in cache; later rows read only particles j > i, which have not
     moved yet. Work is split into the ``bounds`` blocks of ``plan_blocks``, one per thread; each block
     writes only its own buffers (``fbuf[t]`` force and torque, ``cbuf[t]`` contact counts, ``dbuf[t]``
-    diagnostics, scratch rows ``scr[t]``, ``scr_i[t]``, ``scr_g[t]``, ``wall_hist_new[t]``, and the
+    diagnostics, scratch rows ``scr[t]``, ``scr_i[t]``, ``scr_g[t]``, ``scr_c[t]``, ``scr_gin[t]``, ``scr_gout[t]``, ``wall_hist_new[t]``, and the
     accumulators below). A particle that a pair of another block touches (``remote_idx[:n_remote]``) is
     left to the end, when every block is done, and then finished from the sum of the blocks' buffers
     (``disp_buf``: scratch); so the result does not depend on thread timing. Every buffer entry is cleared when read.
     (Scratch arrays come from the caller: numba would hoist an allocation out of the parallel loop and
-    the threads would share it.) Pair tables ``ystar, gstar, cdamp, mu, mu_r`` are (n_mat, n_mat); the
+    the threads would share it.) Pair tables ``ystar, gstar, mu, mu_r`` are (n_mat, n_mat), ``gcoef`` (2, n_mat, n_mat)
+    (``damping_coefficients``); the
     liner uses row ``liner_mat``. ``bin_rmin[b]`` bounds from below the distance from the axis to the
     segments of angular bin ``b``. ``coord`` receives the number of contacts of each particle;
     ``free_steps`` counts, per particle, the steps since its last contact (0 while in contact).
@@ -903,8 +1032,8 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
             b = min(a + TILE, hi)
             # ---------------- particle–particle ----------------
             npp, mo, ee = _pair_forces(a, b, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length,
-                                       nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu,
-                                       mu_r, dt, want_energy, spec, class_spec, spec_par, F, C)
+                                       nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, gcoef, mu,
+                                       mu_r, dt, want_energy, spec, class_spec, spec_par, F, C, scr_c[th], scr_gin[th], scr_gout[th])
             n_pp += npp
             if mo > max_ov:
                 max_ov = mo
@@ -912,7 +1041,7 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
             # ---------------- particle–liner ----------------
             td, npw, max_ov, e_el = _liner_forces(
                 a, b, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh, law, ystar, gstar, kn_lin, kt_lin,
-                cdamp, mu, mu_r, liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
+                gcoef, mu, mu_r, liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
                 bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, finnie_k, dt, want_energy, spec,
                 class_spec, spec_par, seg_t[th], angle_wear, scr_i[th], scr[th, 16:16 + nslots], scr_g[th],
                 wall_hist_new[th], F, C, max_ov, e_el)
@@ -1231,13 +1360,13 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
               pos, vel, omg, force, torque, radius, mass, inertia, inv_mass, inv_inertia, mat, zimage,
               pos_ref, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,
               cell_of, cell_count, cell_first, cell_items,
-              law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
+              law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r,
               liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin,
               r_inner_min, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t,
               aw_t, finnie_k, kind, cls, spec_t, cspec_t, spec_par, coord, free_steps, free_min_steps,
               sample_every, sample_out, angle_hist, r_ann_in, r_ann_out,
               omega_tol, phi_prev, phi_turned, overlap_limit, state, fbuf, cbuf, dbuf, scr, scr_i, scr_g,
-              bounds, remote_idx):
+              bounds, remote_idx, scr_c, scr_gin, scr_gout):
     """Advance up to ``nsteps`` velocity-Verlet steps (kick-drift-kick).
 
     ``state`` (float64[8]): [0] drum angle [rad], [1] list rebuilds, [2] pairs in list, [3] status
@@ -1293,12 +1422,12 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
         merge = (not is_sample) and s + 1 < nsteps
         drift_dt = dt if merge else 0.0
         compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
-                       nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, cdamp, mu, mu_r,
+                       nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r,
                        liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
                        bin_rmin, r_inner_min, theta, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t, aw_t,
                        finnie_k, kind, cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps,
                        is_sample, diag, fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, half_dt,
-                       drift_dt, zimage, pos_ref, disp_buf, bounds, remote_idx, n_remote)
+                       drift_dt, zimage, pos_ref, disp_buf, bounds, remote_idx, n_remote, scr_c, scr_gin, scr_gout)
         if merge:
             disp2 = diag[D_DISP2]
             pending = True

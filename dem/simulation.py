@@ -169,6 +169,7 @@ class Simulation:
         self.kn_lin = float(kn)
         self.kt_lin = float(kn * case.tangential_stiffness_ratio)
         self.liner_mat = names.index(case.liner_material)
+        self.gcoef = K.damping_coefficients(self.law, self.ystar, self.gstar, self.cdamp, self.kn_lin, self.kt_lin)
         # liner
         self.set_profile(case.profile)
         # neighbour search
@@ -205,6 +206,9 @@ class Simulation:
         self.scr = np.zeros((nt, 32))
         self.scr_i = np.zeros((nt, 32), np.int64)
         self.scr_g = np.zeros((nt, K.WALL_SLOTS, 8))
+        self.scr_c = np.zeros((nt, 2, K.PAIR_RUN), np.int64)   # touching list entries (dem._kernels._pair_forces)
+        self.scr_gin = np.zeros((nt, K.G_IN * K.G_ROW))      # their gathered inputs and results
+        self.scr_gout = np.zeros((nt, K.G_OUT * K.G_ROW))
         self.wall_hist_new = np.zeros((nt, K.WALL_SLOTS, self.hist_cols))
         self.spec_par = np.array([math.log10(sp.energy_min_J), sp.bins_per_decade,
                                   math.log10(sp.specific_energy_min_J_kg), 0.0])
@@ -312,7 +316,7 @@ class Simulation:
         # dt = 0: evaluate forces without advancing any tangential history
         K.compute_forces(self.pos, self.vel, self.omg, self.radius, self.mass, self.inertia, self.mat,
                          self.case.slice_length_m, self.gravity, self.nb_start, self.nb_j, self.nb_hist,
-                         self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.cdamp, self.mu,
+                         self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.gcoef, self.mu,
                          self.mu_r, self.liner_mat, self.seg_a, self.seg_b, self.seg_n, self.seg_len,
                          self.vertex_convex, self.bin_start, self.bin_items, self.bin_rmin, self.r_inner_min,
                          self.state[0],
@@ -322,7 +326,8 @@ class Simulation:
                          False, diag, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g,
                          self.inv_mass, self.inv_inertia, 0.0, 0.0, self.zimage, self.pos_ref,
                          np.empty(self.n), self.bounds, self.remote_idx,
-                         K.plan_blocks(self.nb_start, self.nb_j, self.wall_seg, self.bounds, self.remote_idx))
+                         K.plan_blocks(self.nb_start, self.nb_j, self.wall_seg, self.bounds, self.remote_idx),
+                         self.scr_c, self.scr_gin, self.scr_gout)
 
     # ------------------------------------------------------------------ particle order
     def _reorder(self, perm):
@@ -400,7 +405,7 @@ class Simulation:
                         self.mass, self.inertia, self.inv_mass, self.inv_inertia, self.mat, self.zimage,
                         self.pos_ref, self.nb_start, self.nb_j, self.nb_hist, self.nb_start_b, self.nb_j_b,
                         self.nb_hist_b, self.cell_of, self.cell_count, self.cell_first, self.cell_items,
-                        self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.cdamp, self.mu, self.mu_r,
+                        self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.gcoef, self.mu, self.mu_r,
                         self.liner_mat, self.seg_a, self.seg_b, self.seg_n, self.seg_len, self.vertex_convex,
                         self.bin_start, self.bin_items, self.bin_rmin, self.r_inner_min, float(omega_drum_rad_s),
                         self.wall_seg, self.wall_hist, self.wall_hist_new, self.seg_t,
@@ -409,7 +414,7 @@ class Simulation:
                         self.free_steps, self.free_min_steps, int(sample_every), samples, self.angle_hist, self.r_annulus[0], self.r_annulus[1],
                         COROTATION_TOLERANCE, self.phi_prev, self.phi_turned, self.case.numerics.overlap_limit,
                         self.state, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g,
-                        self.bounds, self.remote_idx)
+                        self.bounds, self.remote_idx, self.scr_c, self.scr_gin, self.scr_gout)
             steps = int(self.state[4])
             done += steps
             since_sort += steps
