@@ -218,7 +218,7 @@ def _sort_and_carry(i, row0, row1, new_j, new_hist, old_start, old_j, old_hist, 
 @njit(cache=True, error_model="numpy", parallel=True)
 def build_neighbours(pos, radius, length, box_half, skin, cell_size,
                      old_start, old_j, old_hist, new_start, new_j, new_hist,
-                     cell_of, cell_count, cell_first, cell_items, serial=False):
+                     cell_of, cell_count, cell_first, cell_items, blocks=0):
     """Half Verlet list (j > i) of pairs closer than r_i + r_j + skin, built from a cell list.
 
     The particles are sorted into cells serially (a counting sort, O(N)); the pair search runs in
@@ -226,8 +226,11 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
     the list is the same for any number of threads. Each row is sorted by j, and the tangential history
     of pairs present in the old list is carried over by a merge with the old (sorted) row. Returns the
     number of pairs, or -(pairs needed) when ``new_j`` is too small (nothing usable is written then).
-    ``new_start`` doubles as the per-row count of the first pass. With ``serial`` (one thread) the rows
-    are searched once, in order, straight into place: the same list without the counting pass.
+    ``new_start`` doubles as the per-row count of the first pass. With ``blocks`` = 1 (one thread) the
+    rows are searched once, in order, straight into place: the same list without the counting pass.
+    With ``blocks`` > 1 (one per thread) the rows are also searched once, each block of rows into its
+    share of ``new_j``, and the blocks then moved together; only when a block overflows its share
+    (or with ``blocks`` = 0) are the two passes run.
     """
     n = pos.shape[0]
     ncx = cell_count.shape[0]
@@ -269,7 +272,7 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
     zhi = 1 if ncz >= 2 else 0
     half = 0.5 * length
     cap = new_j.shape[0]
-    if serial:
+    if blocks == 1:
         # one thread: each row is found once, straight into its place (the same list as below)
         k = 0
         for i in range(n):
@@ -283,6 +286,48 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
         if k > cap:
             return -k
         return k
+    if blocks > 1:
+        # threads: one pass over blocks of rows, each into its share of the buffer, then the blocks moved
+        # together (a block that overflows its share sends the build to the two passes below)
+        nb = blocks
+        share = cap // nb
+        found = np.zeros(nb, np.int64)
+        for t in prange(nb):
+            k = t * share
+            limit = k + share
+            for i in range(t * n // nb, (t + 1) * n // nb):
+                new_start[i] = k
+                cnt = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
+                                zlo, zhi, new_j, k, limit)
+                if k + cnt <= limit:
+                    _sort_and_carry(i, k, k + cnt, new_j, new_hist, old_start, old_j, old_hist, nh)
+                k += cnt
+            found[t] = k - t * share
+        fits = True
+        for t in range(nb):
+            if found[t] > share:
+                fits = False
+        if fits:
+            k = found[0]
+            for t in range(1, nb):
+                # block t from t * share down to k (never above it: each block holds at most a share); in
+                # rounds of at most ``shift`` entries, so that no round overwrites what it still reads
+                src = t * share
+                shift = src - k
+                if shift > 0:
+                    q0 = 0
+                    while q0 < found[t]:
+                        q1 = min(found[t], q0 + shift)
+                        for q in prange(q0, q1):
+                            new_j[k + q] = new_j[src + q]
+                            for c in range(nh):
+                                new_hist[k + q, c] = new_hist[src + q, c]
+                        q0 = q1
+                    for i in prange(t * n // nb, (t + 1) * n // nb):
+                        new_start[i] -= shift
+                k += found[t]
+            new_start[n] = k
+            return k
     # pass 1: pairs per row
     for i in prange(n):
         new_start[i + 1] = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first,
@@ -1267,7 +1312,10 @@ def spatial_order(pos, box_half, cell_size, ncx, ncy, ncz, key_count):
         cx = min(max(int((pos[i, 0] + box_half) / cell_size), 0), ncx - 1)
         cy = min(max(int((pos[i, 1] + box_half) / cell_size), 0), ncy - 1)
         cz = min(max(int(pos[i, 2] / cell_size), 0), ncz - 1)
-        k = (cz * ncx + cx) * ncy + cy
+        if ncz >= ncx:
+            k = (cz * ncx + cx) * ncy + cy
+        else:
+            k = (cx * ncz + cz) * ncy + cy
         key[i] = k
         key_count[k + 1] += 1
     for k in range(key_count.shape[0] - 1):
@@ -1400,7 +1448,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
         if disp2 > skin_half_sq:
             npairs = build_neighbours(pos, radius, length, box_half, skin, cell_size,
                                       nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,
-                                      cell_of, cell_count, cell_first, cell_items, fbuf.shape[0] == 1)
+                                      cell_of, cell_count, cell_first, cell_items, fbuf.shape[0])
             if npairs < 0:
                 # undo this step's drift and kick so that the caller can grow the list and go on
                 drift(pos, vel, -dt, length, zimage)

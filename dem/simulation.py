@@ -301,7 +301,7 @@ class Simulation:
             k = K.build_neighbours(self.pos, self.radius, self.case.slice_length_m, self.box_half, self.skin,
                                    self.cell_size, self.nb_start, self.nb_j, self.nb_hist, self.nb_start_b,
                                    self.nb_j_b, self.nb_hist_b, self.cell_of, self.cell_count, self.cell_first,
-                                   self.cell_items, self.nthreads == 1)
+                                   self.cell_items, self.nthreads)
             if k >= 0:
                 break
             self._grow_pairs(-k)

@@ -17,20 +17,21 @@ def brute_pairs(pos, radius, length, skin):
     return set(zip(i.tolist(), j.tolist()))
 
 
-def build(pos, radius, length, skin, old=None, threads=1, cols=3, serial=False):
+def build(pos, radius, length, skin, old=None, threads=1, cols=3, serial=False, blocks=None, cap=None):
     n = len(pos)
     cell = 2 * radius.max() + skin
     box_half = 0.2
     ncxy = max(1, int(2 * box_half / cell))
     ncz = max(1, int(length / cell))
     cc = np.zeros((ncxy, ncxy, ncz), np.int32)
-    cap = 40 * n
+    cap = cap or 40 * n
     old_start, old_j, old_h = old if old is not None else (np.zeros(n + 1, np.int64), np.zeros(cap, np.int32),
                                                            np.zeros((cap, cols)))
     new = (np.zeros(n + 1, np.int64), np.zeros(cap, np.int32), np.zeros((cap, cols)))
     numba.set_num_threads(threads)
     k = K.build_neighbours(pos, radius, length, box_half, skin, cell, old_start, old_j, old_h, *new,
-                           np.zeros((n, 3), np.int32), cc, np.zeros_like(cc), np.zeros(n, np.int32), serial)
+                           np.zeros((n, 3), np.int32), cc, np.zeros_like(cc), np.zeros(n, np.int32),
+                           blocks if blocks is not None else (1 if serial else 0))
     numba.set_num_threads(1)
     return k, new
 
@@ -54,6 +55,13 @@ def test_half_list_is_exact_and_thread_independent(length):
     # the one-pass serial build gives the same list
     ks, (ss, js, _) = build(pos, radius, length, skin, serial=True)
     assert ks == k1 and np.array_equal(s1, ss) and np.array_equal(j1[:k1], js[:k1])
+    # and so does the one-pass build in blocks, also when the blocks' moves overlap their sources (a
+    # buffer barely larger than the list) and when a block overflows its share (the two passes then)
+    for blocks in (2, 3):
+        for cap in (None, int(k1 * 1.05), int(k1 * 1.05) // blocks * blocks + blocks):
+            kb, (sb, jb, _) = build(pos, radius, length, skin, threads=min(blocks, numba.config.NUMBA_NUM_THREADS),
+                                    blocks=blocks, cap=cap)
+            assert kb == k1 and np.array_equal(s1, sb) and np.array_equal(j1[:k1], jb[:k1]), (blocks, cap)
 
 
 def test_history_follows_the_pair_and_a_small_list_is_reported():
@@ -79,11 +87,11 @@ def test_history_follows_the_pair_and_a_small_list_is_reported():
                 assert not h2[p].any()
     # a list too small: the number needed comes back negative
     cap = k2 // 2
-    for serial in (False, True):
+    for blocks in (0, 1, 2):
         kk = K.build_neighbours(pos2, radius, length, 0.2, 0.001, 0.013, s, j, h, np.zeros(n + 1, np.int64),
                                 np.zeros(cap, np.int32), np.zeros((cap, 3)), np.zeros((n, 3), np.int32),
                                 np.zeros((30, 30, 3), np.int32), np.zeros((30, 30, 3), np.int32),
-                                np.zeros(n, np.int32), serial)
+                                np.zeros(n, np.int32), blocks)
         assert kk == -k2
     # the serial build carries the history over exactly as the parallel one
     k3, (s3, j3, h3) = build(pos2, radius, length, 0.001, old=(s, j, h), serial=True)
