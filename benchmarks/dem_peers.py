@@ -19,6 +19,11 @@ The peer run scripts live in /work/shared/peers (see its README). While it runs 
 /tmp/milltwin_quiet (the marker other work on this machine waits for) and records the load average.
 
     python benchmarks/dem_peers.py [--mode speed|full] [--only milltwin liggghts lammps milldem]
+                                   [--repeats N] [--peer-repeats N] [--cpu] [--append]
+
+With ``--repeats`` (milltwin) and ``--peer-repeats`` (LIGGGHTS, LAMMPS) each code runs that many times
+(milltwin's thread counts taking turns) and the run with the median loop time is reported, with the
+others' times beside it: on this shared VM one run of the same code varies by up to 20 %.
 """
 from __future__ import annotations
 
@@ -173,6 +178,17 @@ def run_milldem(mode):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def median_run(runs):
+    """The run with the median loop time (the lower middle of an even count), with all loop times noted."""
+    runs = sorted(runs, key=lambda r: r["wall_s"])
+    r = dict(runs[(len(runs) - 1) // 2])
+    if len(runs) > 1:
+        r["runs_wall_s"] = [x["wall_s"] for x in runs]
+        times = " / ".join(f"{x['wall_s']:.1f}" for x in runs)
+        r["note"] = "; ".join(x for x in (r.get("note", ""), f"median of {len(runs)} runs: {times} s") if x)
+    return r
+
+
 # ------------------------------------------------------------------ report
 def write_report(rows, mode, path, started, load0, load1):
     by = {r["code"]: r for r in rows}
@@ -233,6 +249,8 @@ def main(argv=None):
     ap.add_argument("--mode", choices=sorted(MODES), default="speed")
     ap.add_argument("--only", nargs="+", choices=CODES, default=list(CODES))
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeats", type=int, default=1, help="runs of milltwin per thread count (median reported)")
+    ap.add_argument("--peer-repeats", type=int, default=1, help="runs of LIGGGHTS and LAMMPS (median reported)")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/dem_peers"))
     ap.add_argument("--cpu", action="store_true",
@@ -257,15 +275,24 @@ def main(argv=None):
     rows = []
     try:
         if "milltwin" in a.only:
-            for t in a.threads:
-                rows.append(run_milltwin(a.mode, t))
-                print(rows[-1], flush=True)
+            runs = {t: [] for t in a.threads}
+            for _rep in range(a.repeats):
+                for t in a.threads:
+                    runs[t].append(run_milltwin(a.mode, t))
+                    print(runs[t][-1], flush=True)
+            rows += [median_run(runs[t]) for t in a.threads]
         if "liggghts" in a.only:
-            rows.append(run_liggghts_direct(a.mode, a.workdir) if a.cpu else run_liggghts(a.mode, a.workdir))
-            print(rows[-1], flush=True)
+            runs = []
+            for _rep in range(a.peer_repeats):
+                runs.append(run_liggghts_direct(a.mode, a.workdir) if a.cpu else run_liggghts(a.mode, a.workdir))
+                print(runs[-1], flush=True)
+            rows.append(median_run(runs))
         if "lammps" in a.only:
-            rows.append(run_lammps(a.mode, a.workdir))
-            print(rows[-1], flush=True)
+            runs = []
+            for _rep in range(a.peer_repeats):
+                runs.append(run_lammps(a.mode, a.workdir))
+                print(runs[-1], flush=True)
+            rows.append(median_run(runs))
         if "milldem" in a.only:
             rows.append(run_milldem(a.mode))
             print(rows[-1], flush=True)

@@ -932,7 +932,13 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
     return torque_drum, n_pw, max_ov, e_el
 
 
-TILE = 1024     # particles whose forces are finished, and who are kicked and drifted, together (see compute_forces)
+# particles whose forces are finished, and who are kicked and drifted, together (see compute_forces):
+# small enough that a tile's data stay in the L2 cache (1e5 particles, one thread: 142 ns per particle-step
+# at 256 against 149 at 1024), large enough that the calls per tile stay few: each call's array arguments
+# take reference-count atomics, which threads contend for (lab_ball_mill_305 on two threads: 13.2 s at
+# 256 against 11.6 s at 1024)
+TILE = 256
+TILE_THREADS = 1024
 
 
 @njit(cache=True, error_model="numpy")
@@ -1056,6 +1062,7 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
     nt = fbuf.shape[0]
     nh = nb_hist.shape[1]
     nslots = wall_seg.shape[1]
+    tile = TILE if nt == 1 else TILE_THREADS
     for th in prange(nt):
         lo = bounds[th]
         hi = bounds[th + 1]
@@ -1073,8 +1080,8 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
         r = 0                              # next entry of remote_idx
         while r < n_remote and remote_idx[r] < lo:
             r += 1
-        for a in range(lo, hi, TILE):
-            b = min(a + TILE, hi)
+        for a in range(lo, hi, tile):
+            b = min(a + tile, hi)
             # ---------------- particle–particle ----------------
             npp, mo, ee = _pair_forces(a, b, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length,
                                        nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, gcoef, mu,
