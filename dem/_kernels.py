@@ -1246,30 +1246,33 @@ def bin_segments(seg_a, seg_b, nbins, margin_rad):
     return bin_start, items
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", parallel=True)
 def kinetic_energy(vel, omg, mass, inertia):
     e = 0.0
-    for i in range(vel.shape[0]):
-        e += 0.5 * mass[i] * (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
-        e += 0.5 * inertia[i] * (omg[i, 0] ** 2 + omg[i, 1] ** 2 + omg[i, 2] ** 2)
+    for i in prange(vel.shape[0]):
+        e += 0.5 * mass[i] * (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2) + \
+            0.5 * inertia[i] * (omg[i, 0] ** 2 + omg[i, 1] ** 2 + omg[i, 2] ** 2)
     return e
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", parallel=True)
 def sample_charge(pos, vel, mass, free_steps, free_min_steps, r_annulus_in, r_annulus_out, angle_hist,
                   omega_drum, omega_tol, phi_prev, phi_turned):
     """Accumulate the angular histogram of particles in the outer annulus (angle CCW from the
     downward vertical, bins over [-pi, pi)); return (sum m x, sum m y, n free flight, n co-rotating).
     A particle is in free flight when it has had no contact for at least ``free_min_steps`` steps.
     ``phi_turned`` accumulates each particle's polar angle turned since the first sample (unwrapped from
-    ``phi_prev``; samples must be less than half a turn apart).
+    ``phi_prev``; samples must be less than half a turn apart). In parallel (a sample every 50 steps
+    done by one thread cost two threads 2 % of their time); the histogram is filled afterwards.
     """
     nb = angle_hist.shape[0]
+    n = pos.shape[0]
+    bins = np.empty(n, np.int64)
     mx = 0.0
     my = 0.0
     nfree = 0
     ncorot = 0
-    for i in range(pos.shape[0]):
+    for i in prange(n):
         x = pos[i, 0]
         y = pos[i, 1]
         mx += mass[i] * x
@@ -1290,6 +1293,7 @@ def sample_charge(pos, vel, mass, free_steps, free_min_steps, r_annulus_in, r_an
         phi_turned[i] += dphi
         phi_prev[i] = phi
         r = math.sqrt(r2)
+        b = -1
         if r >= r_annulus_in and r <= r_annulus_out:
             ang = math.atan2(x, -y)          # 0 at the bottom, positive counter-clockwise
             b = int((ang + math.pi) / (2.0 * math.pi) * nb)
@@ -1297,7 +1301,10 @@ def sample_charge(pos, vel, mass, free_steps, free_min_steps, r_annulus_in, r_an
                 b = nb - 1
             if b < 0:
                 b = 0
-            angle_hist[b] += 1.0
+        bins[i] = b
+    for i in range(n):
+        if bins[i] >= 0:
+            angle_hist[bins[i]] += 1.0
     return mx, my, nfree, ncorot
 
 
