@@ -21,9 +21,10 @@ The peer run scripts live in /work/shared/peers (see its README). While it runs 
     python benchmarks/dem_peers.py [--mode speed|full] [--only milltwin liggghts lammps milldem]
                                    [--repeats N] [--peer-repeats N] [--cpu] [--append]
 
-With ``--repeats`` (milltwin) and ``--peer-repeats`` (LIGGGHTS, LAMMPS) each code runs that many times
-(milltwin's thread counts taking turns) and the run with the median loop time is reported, with the
-others' times beside it: on this shared VM one run of the same code varies by up to 20 %.
+With ``--repeats`` (milltwin) and ``--peer-repeats`` (LIGGGHTS) each code runs that many times, milltwin
+(both thread counts) and LIGGGHTS taking turns round by round, and the run with the median loop time is
+reported (the faster of the middle two for an even count), with the others' times beside it: on this
+shared VM one run of the same code varies by up to 20 % between sittings.
 """
 from __future__ import annotations
 
@@ -250,7 +251,7 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", choices=CODES, default=list(CODES))
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeats", type=int, default=1, help="runs of milltwin per thread count (median reported)")
-    ap.add_argument("--peer-repeats", type=int, default=1, help="runs of LIGGGHTS and LAMMPS (median reported)")
+    ap.add_argument("--peer-repeats", type=int, default=1, help="runs of LIGGGHTS (median reported)")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--workdir", type=Path, default=Path("/tmp/dem_peers"))
     ap.add_argument("--cpu", action="store_true",
@@ -274,25 +275,25 @@ def main(argv=None):
     load0 = loadavg()
     rows = []
     try:
-        if "milltwin" in a.only:
-            runs = {t: [] for t in a.threads}
-            for _rep in range(a.repeats):
+        # milltwin and LIGGGHTS (the faster peer) take turns, round by round, so that a slow spell of the
+        # shared machine falls on both; LAMMPS runs once (it is the slower peer by far)
+        mt = {t: [] for t in a.threads}
+        lig = []
+        for rnd in range(max(a.repeats if "milltwin" in a.only else 0, a.peer_repeats if "liggghts" in a.only else 0)):
+            if "milltwin" in a.only and rnd < a.repeats:
                 for t in a.threads:
-                    runs[t].append(run_milltwin(a.mode, t))
-                    print(runs[t][-1], flush=True)
-            rows += [median_run(runs[t]) for t in a.threads]
+                    mt[t].append(run_milltwin(a.mode, t))
+                    print(mt[t][-1], flush=True)
+            if "liggghts" in a.only and rnd < a.peer_repeats:
+                lig.append(run_liggghts_direct(a.mode, a.workdir) if a.cpu else run_liggghts(a.mode, a.workdir))
+                print(lig[-1], flush=True)
+        if "milltwin" in a.only:
+            rows += [median_run(mt[t]) for t in a.threads]
         if "liggghts" in a.only:
-            runs = []
-            for _rep in range(a.peer_repeats):
-                runs.append(run_liggghts_direct(a.mode, a.workdir) if a.cpu else run_liggghts(a.mode, a.workdir))
-                print(runs[-1], flush=True)
-            rows.append(median_run(runs))
+            rows.append(median_run(lig))
         if "lammps" in a.only:
-            runs = []
-            for _rep in range(a.peer_repeats):
-                runs.append(run_lammps(a.mode, a.workdir))
-                print(runs[-1], flush=True)
-            rows.append(median_run(runs))
+            rows.append(run_lammps(a.mode, a.workdir))
+            print(rows[-1], flush=True)
         if "milldem" in a.only:
             rows.append(run_milldem(a.mode))
             print(rows[-1], flush=True)

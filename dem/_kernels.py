@@ -272,23 +272,10 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
     zhi = 1 if ncz >= 2 else 0
     half = 0.5 * length
     cap = new_j.shape[0]
-    if blocks == 1:
-        # one thread: each row is found once, straight into its place (the same list as below)
-        k = 0
-        for i in range(n):
-            new_start[i] = k
-            cnt = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
-                            zlo, zhi, new_j, k, cap)
-            if k + cnt <= cap:
-                _sort_and_carry(i, k, k + cnt, new_j, new_hist, old_start, old_j, old_hist, nh)
-            k += cnt
-        new_start[n] = k
-        if k > cap:
-            return -k
-        return k
-    if blocks > 1:
-        # threads: one pass over blocks of rows, each into its share of the buffer, then the blocks moved
-        # together (a block that overflows its share sends the build to the two passes below)
+    if blocks >= 1:
+        # one pass over blocks of rows (one block per thread), each into its share of the buffer, then the
+        # blocks moved together (a block that overflows its share sends the build to the two passes
+        # below; one block that overflows the buffer has counted the pairs needed)
         nb = blocks
         share = cap // nb
         found = np.zeros(nb, np.int64)
@@ -328,6 +315,9 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
                 k += found[t]
             new_start[n] = k
             return k
+        if nb == 1:
+            new_start[n] = found[0]
+            return -found[0]
     # pass 1: pairs per row
     for i in prange(n):
         new_start[i + 1] = _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first,

@@ -345,8 +345,8 @@ class Simulation:
 
     def _sort_spatially(self):
         """Re-order the particles by cell (``dem._kernels.spatial_order``). As a run goes on the charge
-        circulates and particles that touch drift apart in memory; at 1e5 particles in random order a
-        step costs about 1.45 x that in cell order (BENCHMARKS.md, issue 4)."""
+        circulates and particles that touch drift apart in memory; at 1e5 particles in random order the
+        force pass costs 1.46 x and the list build 1.71 x what they cost in cell order (BENCHMARKS.md)."""
         ncx, ncy, ncz = self.cell_count.shape
         if self._key_count is None:
             self._key_count = np.zeros(ncx * ncy * ncz + 1, np.int64)
