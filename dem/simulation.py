@@ -381,7 +381,6 @@ class Simulation:
         self.state[7] = 0
         self.state[4] = 0
         chunk = max(50, min(n_steps, int(3e6 / self.n)))
-        done = 0
         R_escape = self.case.profile.max_radius_m() + 2.0 * float(self.radius.max())
         sort = n_steps >= SORT_MIN_STEPS
         since_sort = SORT_EVERY_STEPS
