@@ -133,6 +133,15 @@ def max_displacement_sq(pos, pos_ref, length):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _cell(i, pos, box_half, cell_size, ncx, ncy, ncz):
+    """The cell (x, y, z) of particle i; the last cell along each axis takes everything beyond it."""
+    cx = min(max(int((pos[i, 0] + box_half) / cell_size), 0), ncx - 1)
+    cy = min(max(int((pos[i, 1] + box_half) / cell_size), 0), ncy - 1)
+    cz = min(max(int(pos[i, 2] / cell_size), 0), ncz - 1)
+    return cx, cy, cz
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _scan_items(i, xi, yi, zi, ri, q0, q1, pos, radius, length, half, skin, cell_items, out_j, k, cap):
     for q in range(q0, q1):
         j = cell_items[q]
@@ -221,16 +230,14 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
                      cell_of, cell_count, cell_first, cell_items, blocks=0):
     """Half Verlet list (j > i) of pairs closer than r_i + r_j + skin, built from a cell list.
 
-    The particles are sorted into cells serially (a counting sort, O(N)); the pair search runs in
-    parallel over particles in two passes (count the pairs of each row, prefix sum, fill the rows), so
-    the list is the same for any number of threads. Each row is sorted by j, and the tangential history
-    of pairs present in the old list is carried over by a merge with the old (sorted) row. Returns the
+    The particles are sorted into cells serially (a counting sort, O(N)). The rows are then searched
+    once, in ``blocks`` blocks of rows (one per thread; 1: in order, straight into place), each block
+    into its share of ``new_j``, and the blocks moved together. When a block overflows its share (or
+    with ``blocks`` = 0) the rows are searched in two parallel passes instead (count the pairs of each
+    row, prefix sum, fill the rows; ``new_start`` doubles as the per-row count). The list is the same in
+    every case and for any number of threads. Each row is sorted by j, and the tangential history of
+    pairs present in the old list is carried over by a merge with the old (sorted) row. Returns the
     number of pairs, or -(pairs needed) when ``new_j`` is too small (nothing usable is written then).
-    ``new_start`` doubles as the per-row count of the first pass. With ``blocks`` = 1 (one thread) the
-    rows are searched once, in order, straight into place: the same list without the counting pass.
-    With ``blocks`` > 1 (one per thread) the rows are also searched once, each block of rows into its
-    share of ``new_j``, and the blocks then moved together; only when a block overflows its share
-    (or with ``blocks`` = 0) are the two passes run.
     """
     n = pos.shape[0]
     ncx = cell_count.shape[0]
@@ -243,12 +250,7 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
             for c in range(ncz):
                 cell_count[a, b, c] = 0
     for i in range(n):
-        cx = int((pos[i, 0] + box_half) / cell_size)
-        cy = int((pos[i, 1] + box_half) / cell_size)
-        cz = int(pos[i, 2] / cell_size)
-        cx = min(max(cx, 0), ncx - 1)
-        cy = min(max(cy, 0), ncy - 1)
-        cz = min(max(cz, 0), ncz - 1)
+        cx, cy, cz = _cell(i, pos, box_half, cell_size, ncx, ncy, ncz)
         cell_of[i, 0] = cx
         cell_of[i, 1] = cy
         cell_of[i, 2] = cz
@@ -628,6 +630,8 @@ def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, l
             if k_ >= row_end:
                 i_ += 1
         # ---- phase 2: gather the run's contacts, compute them together, add them up ----
+        # (the separation is measured again here: storing it in phase 1 for every list entry, touching or
+        # not, cost more than measuring it again for the touching ones, 81 against 77 ns per particle)
         for c in range(m):
             k = np.uint64(cand[0, c])
             i = np.uint64(cand[1, c])
@@ -801,27 +805,21 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
                 qy = by
             # 2. two faces of a nearly flat joint (polygonal shell) are one contact: keep the deeper,
             #    so the force magnitude stays continuous across the joint and is not doubled
-            merged = False
+            slot = nc                      # a new candidate, unless it joins one of the same joint
             for c in range(nc):
                 if c_geo[c, 0] * cnx + c_geo[c, 1] * cny > COPLANAR_COS:
-                    if delta > c_del[c]:
-                        c_seg[c] = sidx
-                        c_del[c] = delta
-                        c_geo[c, 0] = cnx
-                        c_geo[c, 1] = cny
-                        c_geo[c, 2] = qx
-                        c_geo[c, 3] = qy
-                    merged = True
+                    slot = c if delta > c_del[c] else -1
                     break
-            if merged or nc >= nslots:
+            if slot < 0 or slot >= nslots:
                 continue
-            c_seg[nc] = sidx
-            c_del[nc] = delta
-            c_geo[nc, 0] = cnx
-            c_geo[nc, 1] = cny
-            c_geo[nc, 2] = qx
-            c_geo[nc, 3] = qy
-            nc += 1
+            c_seg[slot] = sidx
+            c_del[slot] = delta
+            c_geo[slot, 0] = cnx
+            c_geo[slot, 1] = cny
+            c_geo[slot, 2] = qx
+            c_geo[slot, 3] = qy
+            if slot == nc:
+                nc += 1
         # 3. forces, with the tangential history of the same segment, else of a neighbouring
         #    segment (the contact slid over a joint), else a new contact
         for c in range(nc):
@@ -945,14 +943,15 @@ def plan_blocks(nb_start, nb_j, wall_seg, bounds, remote_idx):
     if nt == 1:
         bounds[1] = n
         return 0
-    total = 0.0
+    # cumulative work: 1 per particle, 1 per list pair, 4 more for a particle on the liner
+    cum = np.empty(n + 1)
+    cum[0] = 0.0
     for i in range(n):
-        total += 1.0 + (nb_start[i + 1] - nb_start[i]) + (4.0 if wall_seg[i, 0] >= 0 else 0.0)
-    target = total / nt
-    acc = 0.0
+        cum[i + 1] = cum[i] + 1.0 + (nb_start[i + 1] - nb_start[i]) + (4.0 if wall_seg[i, 0] >= 0 else 0.0)
+    target = cum[n] / nt
     kb = 1
     for i in range(n):
-        acc += 1.0 + (nb_start[i + 1] - nb_start[i]) + (4.0 if wall_seg[i, 0] >= 0 else 0.0)
+        acc = cum[i + 1]
         while kb < nt and acc >= kb * target:
             bounds[kb] = i + 1
             kb += 1
@@ -1303,9 +1302,10 @@ N_SAMPLE_COLS = 10
 
 @njit(cache=True, error_model="numpy")
 def spatial_order(pos, box_half, cell_size, ncx, ncy, ncz, key_count):
-    """A permutation (new slot -> old index) that puts the particles in the order of their cells, the
-    axial cell slowest, then x, then y (a stable counting sort: ties keep their old order, so the order
-    is a function of the positions alone). Particles that touch are then close in memory, and so are
+    """A permutation (new slot -> old index) that puts the particles in the order of their cells (the
+    cells of build_neighbours): the longer of the axial and x cell rows slowest, then the other, then y
+    (a stable counting sort: ties keep their old order, so the order is a function of the positions
+    alone). Particles that touch are then close in memory, and so are
     the data a contact reads and writes for both of its particles; along a long slice the blocks of
     consecutive particles that the threads own become slabs across the axis. ``key_count``: scratch of
     ncx * ncy * ncz + 1 integers."""
@@ -1313,9 +1313,7 @@ def spatial_order(pos, box_half, cell_size, ncx, ncy, ncz, key_count):
     key = np.empty(n, np.int64)
     key_count[:] = 0
     for i in range(n):
-        cx = min(max(int((pos[i, 0] + box_half) / cell_size), 0), ncx - 1)
-        cy = min(max(int((pos[i, 1] + box_half) / cell_size), 0), ncy - 1)
-        cz = min(max(int(pos[i, 2] / cell_size), 0), ncz - 1)
+        cx, cy, cz = _cell(i, pos, box_half, cell_size, ncx, ncy, ncz)
         if ncz >= ncx:
             k = (cz * ncx + cx) * ncy + cy
         else:

@@ -32,6 +32,8 @@ def test_damping_coefficients_give_the_dashpots_of_the_contact_laws(law):
                         2.0 * SQRT56 * cdamp[u, v] * math.sqrt(st * mstar))
             else:
                 want = (kn, 2.0 * cdamp[u, v] * math.sqrt(kn * mstar), kt, 2.0 * cdamp[u, v] * math.sqrt(kt * mstar))
+            # c sqrt(m* sq) against sqrt(S m*) regroups square roots and products: a few roundings of
+            # 1.1e-16 each, so 1e-14 relative; a wrong coefficient (sqrt 2 or sqrt(5/6) lost) is 1e-1
             assert got == pytest.approx(want, rel=1e-14)
 
 
@@ -112,5 +114,7 @@ def test_vectorised_batch_equals_one_contact_at_a_time(law):
     fn = np.einsum("ij,ij->j", got[0:3], u)
     ft = np.linalg.norm(got[0:3] - fn * u, axis=0)
     mu = g[rows(23)]
+    # a sliding contact's tangential force is scaled to mu |Fn| exactly but for a few roundings (1e-9 is far
+    # above them); a sticking one lies below the limit by far more than that
     on = np.isclose(ft, mu * np.abs(fn), rtol=1e-9)
     assert on.any() and (~on).any()
