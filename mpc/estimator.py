@@ -38,6 +38,9 @@ class EKFSettings:
                                        (power alone cannot tell b from the holdup)
     initial_power_bias_std_W  W        prior 1 sigma of b
     hardness_bounds           -        the estimate is kept inside (physical range of the factor)
+    power_output              -        the measured power-like output of :data:`MillPlant.OUTPUTS`: "power_W"
+                                       (electrical power; the default) or "stator_current_A" (a plant that
+                                       logs the motor current); power_std_W and the bias are then in A
     ========================= ======== ============================================================
     """
 
@@ -50,8 +53,11 @@ class EKFSettings:
     hardness_bounds: tuple = (0.3, 3.0)
     power_bias_rate_std_W: float = 0.0
     initial_power_bias_std_W: float = 50e3
+    power_output: str = "power_W"
 
     def __post_init__(self):
+        if self.power_output not in ("power_W", "stator_current_A"):
+            raise InputError("power_output", self.power_output, "must be 'power_W' or 'stator_current_A'")
         for name in ("power_std_W", "holdup_rate_std_kg", "hardness_rate_std", "initial_holdup_std_kg",
                      "initial_hardness_std"):
             v = getattr(self, name)
@@ -92,7 +98,7 @@ class EKF:
         xn = plant.f_step(x, u, p, dt)
         y = plant.f_out(ca.vertcat(u, z), u, p)     # at the end of the sample the speed is the setpoint
         idx = plant.OUTPUTS
-        h = ca.vertcat(y[idx.index("power_W")], y[idx.index("mill_weight_kg")])
+        h = ca.vertcat(y[idx.index(self.settings.power_output)], y[idx.index("mill_weight_kg")])
         self._f = ca.Function("ekf_f", [z, sp, u, p, dt], [xn[1:3], ca.jacobian(xn[1:3], z)])
         self._h = ca.Function("ekf_h", [z, u, p], [h, ca.jacobian(h, z)])
         Ms = plant.holdup_scale_kg
@@ -122,6 +128,9 @@ class EKF:
         self.z = np.array(z, float)
         self.P = np.diag(d)
         self.innovations = []
+        self.last_nis = float("nan")            # normalised innovation squared of the last update, and its dof
+        self.last_dof = 0
+        self.last_prediction = (float("nan"), float("nan"))
 
     @property
     def estimate(self) -> dict:
@@ -133,8 +142,18 @@ class EKF:
             e["power_bias_W"] = float(self.z[2])
         return e
 
+    @property
+    def std(self) -> dict:
+        """1-sigma of the estimate (square roots of the covariance's diagonal), keyed as :attr:`estimate`."""
+        sd = np.sqrt(np.maximum(np.diag(self.P), 0.0))
+        e = {"ore_holdup_kg": float(sd[0]), "hardness": float(sd[1])}
+        if self.bias_state:
+            e["power_bias_W"] = float(sd[2])
+        return e
+
     def update(self, setpoint_rad_s, measured_speed_rad_s, power_W, weight_kg, liner_state, feed_kg_s, dt_s):
-        """Predict over one sample with the applied setpoint, then correct with the new measurements."""
+        """Predict over one sample with the applied setpoint, then correct with the new measurements; a
+        measurement given as None or NaN is left out of the correction (neither: the prediction stands)."""
         s = self.settings
         p = [liner_state, feed_kg_s]
         nb = 1 if self.bias_state else 0
@@ -152,14 +171,24 @@ class EKF:
         if nb:                                   # measured power = model + b; the weight does not see b
             yh = yh + np.array([zp[2], 0.0])
             C = np.hstack([C, np.array([[1.0], [0.0]])])
-        if s.weight_std_kg is None or weight_kg is None or not math.isfinite(weight_kg):
-            yh, C, y, R = yh[:1], C[:1], np.array([power_W]), np.array([[s.power_std_W**2]])
-        else:
-            y = np.array([power_W, weight_kg])
-            R = np.diag([s.power_std_W**2, s.weight_std_kg**2])
+        self.last_prediction = (float(yh[0]), float(yh[1]))     # one-step-ahead (power, weight), bias included
+        use = [power_W is not None and math.isfinite(power_W),
+               s.weight_std_kg is not None and weight_kg is not None and math.isfinite(weight_kg)]
+        if not any(use):                         # nothing measured this sample: the prediction stands
+            lo, hi = s.hardness_bounds
+            zp[0] = max(zp[0], 0.0)
+            zp[1] = min(max(zp[1], lo), hi)
+            self.z, self.P = zp, 0.5 * (Pp + Pp.T)
+            self.last_nis, self.last_dof = float("nan"), 0
+            return self.estimate
+        rows = [i for i in (0, 1) if use[i]]
+        yh, C = yh[rows], C[rows]
+        y = np.array([power_W if use[0] else 0.0, weight_kg if use[1] else 0.0], float)[rows]
+        R = np.diag([s.power_std_W**2, (s.weight_std_kg or 1.0)**2])[np.ix_(rows, rows)]
         S = C @ Pp @ C.T + R
         K = Pp @ C.T @ np.linalg.inv(S)
         innov = y - yh
+        self.last_nis, self.last_dof = float(innov @ np.linalg.solve(S, innov)), len(rows)
         z = zp + K @ innov
         I_KC = np.eye(len(z)) - K @ C
         self.P = I_KC @ Pp @ I_KC.T + K @ R @ K.T          # Joseph form (stays symmetric positive definite)

@@ -44,7 +44,8 @@ def _scalar(d):
 def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band, objective: str = "min_cost_per_tonne",
            max_power_W: float | None = None, candidates: int = 9, wear_scale_factor: float = 1.0,
            hardness_factor: float | None = None, currency: str = "USD",
-           wear_scale_factor_rel_sd: float = 0.0) -> Advice:
+           wear_scale_factor_rel_sd: float = 0.0, charge_factor: float = 1.0, power_bias_W: float = 0.0,
+           holdup_kg: float | None = None) -> Advice:
     """Recommended speed and the candidate table (see the module docstring)."""
     import pandas as pd
     from scipy.optimize import minimize_scalar
@@ -59,7 +60,8 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
         if not axis[0] - 1e-12 <= v <= axis[-1] + 1e-12:
             raise InputError(name, v, f"must lie within the table's axis [{axis[0]:g}, {axis[-1]:g}]")
     s = np.linspace(lo, hi, candidates)
-    kw = dict(wear_scale_factor=wear_scale_factor, hardness_factor=hardness_factor)
+    kw = dict(wear_scale_factor=wear_scale_factor, hardness_factor=hardness_factor, charge_factor=charge_factor,
+              power_bias_W=power_bias_W, holdup_kg=holdup_kg)
     pts = operating_point(t, facts, econ, s, filling_fraction, liner_state, **kw)
     feasible = np.ones(s.shape, bool) if max_power_W is None else pts["net_power_W"] <= max_power_W
     if not feasible.any():

@@ -6,6 +6,7 @@
 | closed-loop speed control | hours | NMPC, reduced drive, charge dynamics, surrogates | dq motor, DEM |
 | drive transient (start-up, ramps) | seconds | VFD, dq motor, drive train | liner wear, DEM |
 | maintenance planning | months | surrogates, liner life, calibration | drive, NMPC inner loop |
+| plant tracking | the export's span | historian cleaning, EKF, surrogates, steady-state optimiser, liner state | NMPC, dq motor, DEM |
 
 :data:`FIDELITY` is this table; :func:`compose` returns the models of a scenario with the controller
 named as chosen (a closed loop with a baseline controller builds that baseline in the NMPC's place).
@@ -25,6 +26,9 @@ FIDELITY = {
                         "skipped": ("liner wear", "DEM")},
     "maintenance_planning": {"horizon": "months", "built": ("surrogates", "liner life", "calibration"),
                              "skipped": ("drive", "NMPC inner loop")},
+    "plant_tracking": {"horizon": "the export's span", "built": ("historian cleaning", "EKF", "surrogates",
+                                                                  "steady-state optimiser", "liner state"),
+                       "skipped": ("NMPC", "dq motor", "DEM")},
 }
 
 CONTROLLER_MODEL = {"nmpc": "NMPC", "fixed_speed": "fixed-speed baseline", "power_pi": "power PI baseline"}
@@ -60,4 +64,8 @@ def compose(scenario) -> Composition:
         details["calibration"] = ("fit to " + scenario.liner.measurements_csv.name if scenario.liner.measurements_csv
                                   else "prior scale factor (no measurements)")
         details["operating_history"] = scenario.operating_history.source
+    if scenario.kind == "plant_tracking":
+        details["historian"] = scenario.historian.path.name
+        details["liner_readings"] = (scenario.liner.measurements_csv.name if scenario.liner.measurements_csv
+                                     else "none (the wear surrogate alone)")
     return Composition(scenario.kind, tuple(built), tuple(f["skipped"]), f["horizon"], details)

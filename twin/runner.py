@@ -255,7 +255,7 @@ def run(scenario, out, *, progress: bool = False, overwrite: bool = False) -> Tw
     try:
         with staged_dir(out, overwrite=overwrite) as work:
             runner = {"operator_advisory": _advisory, "closed_loop": _closed_loop, "drive_transient": _drive_transient,
-                      "maintenance_planning": _maintenance}[scenario.kind]
+                      "maintenance_planning": _maintenance, "plant_tracking": _plant_tracking}[scenario.kind]
             _stage(progress, f"{scenario.kind.replace('_', ' ')} {scenario.name}: building "
                              + ", ".join(comp.as_dict()["built"]))
             if scenario.kind == "closed_loop":
@@ -366,6 +366,13 @@ def _advisory(sc, case, out, store):
                       ("Candidate speeds", c)])
     rates = {"surrogates": "steady state (no time stepping)"}
     return rp.KindOutput(results, [sec], {"candidates": c}, [img], rates)
+
+
+# ======================================================================================= plant tracking
+def _plant_tracking(sc, case, out, store):
+    from .tracking import run_plant_tracking
+
+    return run_plant_tracking(sc, case, out, store)
 
 
 # ======================================================================================= drive transient

@@ -6,7 +6,7 @@ one line and exit status 2). Nothing is clipped silently. All quantities are SI 
 that carry their unit in the name (``duration_h``, ``speed_rpm``, ``energy_price_per_kWh``).
 
 Kinds (the fidelity table, :data:`twin.compose.FIDELITY` and docs/scenario_format.md): ``operator_advisory``, ``closed_loop``, ``drive_transient``,
-``maintenance_planning``. Each kind accepts only the tables it uses; an unknown table or key is an error.
+``maintenance_planning``, ``plant_tracking`` (docs/plant_data.md). Each kind accepts only the tables it uses; an unknown table or key is an error.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from millbase.toml_reader import REQUIRED as _REQUIRED
 from millbase.toml_reader import TomlTable
 from millbase.errors import InputError
 
-KINDS = ("operator_advisory", "closed_loop", "drive_transient", "maintenance_planning")
+KINDS = ("operator_advisory", "closed_loop", "drive_transient", "maintenance_planning", "plant_tracking")
 
 # tables each kind accepts (besides the top-level keys)
 _TABLES = {
@@ -29,6 +29,8 @@ _TABLES = {
     "drive_transient": {"mill", "drive", "transient", "horizon", "store", "outputs"},
     "maintenance_planning": {"mill", "liner", "ore", "operation", "economics", "operating_history", "horizon",
                              "store", "outputs"},
+    "plant_tracking": {"mill", "liner", "ore", "operation", "economics", "drive", "historian", "tracker", "store",
+                       "outputs"},
 }
 _TOP_KEYS = {"kind", "name", "description", "source", "start"}
 
@@ -73,6 +75,8 @@ class LinerSpec:
     relining: ReliningThreshold | None = None
     state_from_store: bool = False
     state_given: bool = False                  # liner.state was a number in the scenario (the state now)
+    operating_h_at_start: float | None = None  # plant tracking: the liner's operating hours at the export's start
+    measurement_std: float | None = None       # plant tracking: 1 sigma of a liner reading (its quantity's unit)
 
 
 @dataclass(frozen=True)
@@ -203,6 +207,8 @@ class Scenario:
     controller: ControllerSpec | None = None
     disturbances: dict = field(default_factory=dict)
     transient: TransientSpec | None = None
+    historian: "object" = None                 # plant tracking: twin.historian.HistorianSpec
+    tracker: "object" = None                   # plant tracking: twin.tracking.TrackerSpec
     store_path: Path | None = None
     outputs_parquet: bool = False
     report_template: Path | None = None        # a site's jinja2 template for report.html (twin/templates)
@@ -272,8 +278,14 @@ class Scenario:
             kw["operating_history"] = _history(top.sub("operating_history"), resolve)
         if kind in ("closed_loop", "maintenance_planning", "drive_transient"):
             kw["horizon"] = _horizon(top.sub("horizon"), kind)
-        if kind in ("closed_loop", "drive_transient"):
+        if kind in ("closed_loop", "drive_transient", "plant_tracking"):
             kw["drive"] = _drive(top.sub("drive"), kind, resolve)
+        if kind == "plant_tracking":
+            from .historian import parse_historian
+            from .tracking import tracker_spec
+
+            kw["historian"] = parse_historian(top.sub("historian"), resolve)
+            kw["tracker"] = tracker_spec(top.sub("tracker", {}))
         if kind == "closed_loop":
             kw["controller"] = _controller(top.sub("controller", {}))
             kw["disturbances"] = _disturbances(top.sub("disturbances", {}), kw["horizon"].duration_s)
@@ -352,8 +364,17 @@ def _liner(t: _T, kind, resolve) -> LinerSpec:
             v = r.get(key, "float", check=_fraction_open, allowed="must be in (0, 1)")
         r.finish()
         relining = ReliningThreshold(key, v)
+    op_h = m_sd = None
+    if kind == "plant_tracking":
+        op_h = t.get("operating_h_at_start", "float", None, check=lambda v: 0 <= v <= 2e5,
+                     allowed="the liner's operating hours at the export's first time, in [0, 2e5] h")
+        m_sd = t.get("measurement_std", "float", None, check=lambda v: v > 0,
+                     allowed="1 sigma of one liner reading, > 0 in the reading's unit (kg or m^3)")
+        if meas is not None and (op_h is None or m_sd is None):
+            raise InputError("liner.operating_h_at_start" if op_h is None else "liner.measurement_std", None,
+                             "is required with liner.measurements_csv (the readings are against the liner's hours)")
     t.finish()
-    return LinerSpec(state, k, k_sd, meas, relining, from_store, t.has("state") and not from_store)
+    return LinerSpec(state, k, k_sd, meas, relining, from_store, t.has("state") and not from_store, op_h, m_sd)
 
 
 _CHARGE_KEYS = ("ore_bulk_density_kg_m3", "ball_filling_fraction", "ore_half_saturation_kg", "feed_trip_filling",
@@ -401,7 +422,7 @@ def _ore(t: _T, kind) -> OreSpec:
               allowed="must be in [0.01, 100] (1 = the nominal ore)")
     g = t.choice("grinding_power", ("auto", "net_power_W", "useful_power_W"), "auto")
     charge = {}
-    if kind == "closed_loop":
+    if kind in ("closed_loop", "plant_tracking"):
         for key in _CHARGE_KEYS:
             if t.has(key):
                 lo, hi, unit = _CHARGE_LIMITS[key]
@@ -434,7 +455,7 @@ def _operation(t: _T, kind) -> OperationSpec:
     obj = t.choice("objective", ("min_cost_per_tonne", "max_throughput"), "min_cost_per_tonne")
     n = t.get("candidates", "int", 9, check=lambda v: 3 <= v <= 201, allowed="must be in [3, 201]")
     M = None
-    if kind == "closed_loop":
+    if kind in ("closed_loop", "plant_tracking"):
         M = t.get("ore_holdup_kg", "float", None, check=lambda v: 0 <= v <= 1e8, allowed="must be in [0, 1e8] kg")
     t.finish()
     if kind == "closed_loop" and s is None:
@@ -512,6 +533,9 @@ def _drive(t: _T, kind, resolve) -> DriveSpec:
     if kind == "closed_loop" and fidelity != "reduced":
         raise InputError("drive.fidelity", fidelity,
                          "a closed loop over hours runs the reduced drive ('reduced'); use a drive_transient for the dq motor")
+    if kind == "plant_tracking" and (fidelity != "reduced" or model != "python"):
+        raise InputError("drive.fidelity" if fidelity != "reduced" else "drive.model", fidelity if fidelity != "reduced"
+                         else model, "a plant tracker reads the drive's efficiency from the reduced Python drive")
     if kind == "drive_transient" and model != "python":
         raise InputError("drive.model", model, "a drive transient runs the Python drive ('python')")
     control = t.choice("control", ("vf", "foc"), "vf")
@@ -548,7 +572,7 @@ def _drive(t: _T, kind, resolve) -> DriveSpec:
     fsub = t.get("fmu_substep_s", "float", 0.05, check=lambda v: 0 < v <= 0.2,
                  allowed="must be in (0, 0.2] s (RK4 of the reduced drive: fastest time constant 0.1 s)")
     t.finish()
-    if kind == "closed_loop" and model == "python" and motor is None and nameplate is None:
+    if kind in ("closed_loop", "plant_tracking") and model == "python" and motor is None and nameplate is None:
         raise InputError("drive", "neither", "give drive.motor or drive.nameplate")
     return DriveSpec(model, fidelity, control, motor, nameplate, gr, ge, gi, ramp, mi, pr, tau, fmu, fsub)
 

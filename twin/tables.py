@@ -112,8 +112,15 @@ def grinding_output(t, econ: Economics) -> str:
 
 
 def operating_point(t, facts: MillFacts, econ: Economics, speed_fraction_critical, filling_fraction, liner_state,
-                    wear_scale_factor: float = 1.0, hardness_factor=None, extrapolation: str = "raise") -> dict:
+                    wear_scale_factor: float = 1.0, hardness_factor=None, extrapolation: str = "raise",
+                    charge_factor=1.0, power_bias_W=0.0, holdup_kg=None) -> dict:
     """Everything the advisory and liner life need at (s, J, w), vectorised (numpy broadcasting).
+
+    A tracked plant (:mod:`twin.tracking`) adds what its estimator knows: ``charge_factor`` k multiplies the
+    table's power and wear (the charge-mass factor of an ore holdup in the bed's voids,
+    :meth:`millbase.charge.ChargeModel.power_factor`), ``power_bias_W`` is added to the net power drawn (the
+    tracked table-against-plant bias: it costs energy and counts against the power limit, but grinds
+    nothing, as in the tracker's own model) and ``holdup_kg`` is the holdup of the breakage kinetics.
 
     Returns a dict of arrays: ``net_power_W``, ``electrical_power_W``, ``grinding_power_W``,
     ``useful_power_W`` (NaN where the table has none), ``wear_volume_rate_m3_s`` (scaled by k),
@@ -122,21 +129,23 @@ def operating_point(t, facts: MillFacts, econ: Economics, speed_fraction_critica
     """
     s, J, w = np.broadcast_arrays(*(np.asarray(v, float) for v in (speed_fraction_critical, filling_fraction, liner_state)))
     ev = lambda name: t.evaluate(name, s, J, w, extrapolation=extrapolation)
-    P = ev(schema.NET_POWER)
-    wear = wear_scale_factor * ev(schema.WEAR_RATE)
-    useful = ev(schema.USEFUL_POWER) if schema.USEFUL_POWER in t.outputs else np.full_like(P, np.nan)
+    k = np.asarray(charge_factor, float)
+    P_table = k * ev(schema.NET_POWER)
+    P = P_table + np.asarray(power_bias_W, float)
+    wear = wear_scale_factor * k * ev(schema.WEAR_RATE)
+    useful = k * ev(schema.USEFUL_POWER) if schema.USEFUL_POWER in t.outputs else np.full_like(P, np.nan)
     mode = grinding_output(t, econ)
     if mode == schema.USEFUL_POWER:
         if schema.USEFUL_POWER not in t.outputs:
             raise InputError("ore.grinding_power", "useful_power_W", f"the table has no useful_power_W ({list(t.outputs)})")
         Pg = useful
     else:
-        Pg = P
+        Pg = P_table
     h = econ.hardness_factor if hardness_factor is None else hardness_factor
     holdup, half = None, 0.0
     if econ.ore_half_saturation_kg is not None:
         ch = ChargeModel.from_table(t.meta, econ.ball_filling_fraction, facts.volume_m3, econ.ore_bulk_density_kg_m3)
-        holdup = ch.holdup_at_filling(J)
+        holdup = ch.holdup_at_filling(J) if holdup_kg is None else np.asarray(holdup_kg, float)
         half = econ.ore_half_saturation_kg
     m_dot = throughput_kg_s(np.maximum(Pg, 0.0), econ.specific_energy_kWh_t, np.asarray(h), holdup, half)
     p_el = electrical_power_W(P, econ.drive_efficiency)

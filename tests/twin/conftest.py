@@ -107,6 +107,7 @@ SHORT = {
                     "controller.max_time_s": 3600.0},
     "drive_transient": {},          # seconds of simulated time: run as shipped (a few s of wall time)
     "operator_advisory": {},
+    "plant_tracking": {},           # the shipped week (about half a minute)
 }
 
 

@@ -26,6 +26,8 @@ DOCUMENTED_FIDELITY = {
     "closed_loop": (["NMPC", "reduced drive", "charge dynamics", "surrogates"], ["dq motor", "DEM"]),
     "drive_transient": (["VFD", "dq motor", "drive train"], ["liner wear", "DEM"]),
     "maintenance_planning": (["surrogates", "liner life", "calibration"], ["drive", "NMPC inner loop"]),
+    "plant_tracking": (["historian cleaning", "EKF", "surrogates", "steady-state optimiser", "liner state"],
+                       ["NMPC", "dq motor", "DEM"]),
 }
 HANG_GUARD_S = 3600     # only against a hang: a loaded machine takes minutes at most, never an hour
 BASELINE_NAMES = {"fixed_speed": "fixed-speed baseline", "power_pi": "power PI baseline"}
@@ -39,12 +41,16 @@ SHORT = {
                     "controller.max_time_s": 3600.0},
     "drive_transient": {},
     "operator_advisory": {},
+    "plant_tracking": {},
 }          # as tests/twin/conftest.py (the fixtures run the scenarios with these)
-SERIES = {"maintenance_planning": ["liner_life.csv", "relinings.csv", "calibration.csv", "lifter_height.csv"],
+SERIES = {"plant_tracking": ["tracking.csv", "advice.csv"],
+          "maintenance_planning": ["liner_life.csv", "relinings.csv", "calibration.csv", "lifter_height.csv"],
           "closed_loop": ["timeseries.csv"], "drive_transient": ["timeseries.csv"],
           "operator_advisory": ["candidates.csv"]}
 
-ESSENTIAL = {"liner_life.csv": ["time_h", "liner_state", "net_power_W", "throughput_t_h"],
+ESSENTIAL = {"tracking.csv": ["speed_fraction_critical", "ore_holdup_kg", "hardness", "power_bias", "liner_state"],
+             "advice.csv": ["advised_speed_fraction_critical", "band_low_fraction_critical", "band_high_fraction_critical"],
+             "liner_life.csv": ["time_h", "liner_state", "net_power_W", "throughput_t_h"],
              "timeseries.csv": ["time_s"], "candidates.csv": ["speed_fraction_critical", "cost_per_t"],
              "calibration.csv": ["operating_h", "residual"], "lifter_height.csv": ["liner_state", "lifter_height_m"]}
 
@@ -152,6 +158,7 @@ print(json.dumps(mods))
     ("lab_ball_mill_305_advisory.toml", ["mpc", "drive_models", "twin.liner_life", "twin.drive_transient"]),
     ("sag_9480x4880_speed_ramp.toml", ["mpc", "dem.surrogate", "twin.liner_life", "twin.tables", "twin.calibration"]),
     ("mshts_5500x6500_maintenance.toml", ["mpc", "drive_models", "twin.drive_transient", "twin.closed_loop"]),
+    ("mshts_5500x6500_plant_tracking.toml", ["twin.liner_life", "twin.calibration", "dem._kernels", "dem.simulation"]),
 ])
 def test_kind_builds_only_its_models(name, absent, tmp_path, table_file):
     """A fresh interpreter runs the scenario; the packages of the skipped models were never imported

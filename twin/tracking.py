@@ -1,0 +1,623 @@
+"""The plant tracker: the twin following a real mill from its measured signals (docs/plant_data.md).
+
+One :class:`PlantTracker` serves the historian replay (``kind = "plant_tracking"``, :func:`replay`) and the
+live service: it takes one interval of cleaned signals at a time (:mod:`twin.historian`) and
+
+* applies the scenario's bad-data policy to each signal (hold the last good value for at most
+  ``hold_max_s``, skip it, or stop);
+* runs the EKF (:class:`mpc.EKF`) on the controller's own plant model (:class:`mpc.MillPlant` on the
+  scenario's table, wear scaled by the liner's calibrated factor): states ore holdup [kg], ore hardness [-]
+  and a random-walk power-model bias b (measured power = model + b, in the measured signal's unit), from
+  the measured speed and feed as inputs and the measured power (or stator current) and mill weight. The
+  EKF's prior is the scenario's ``operation.ore_holdup_kg`` and ``ore.hardness_factor``;
+* advances the liner state w by the table's wear rate at the tracked point (``dw/dt = k_wear k_charge
+  V_dot(s, J, w) / V_wearable``) and corrects it by the liner measurements the scenario gives (a scalar
+  Kalman update; between measurements the 1-sigma of w grows as the wear scale factor's relative
+  uncertainty times the wear since the last one, a fully correlated scale error);
+* records the normalised innovation squared (NIS, ``nu^T S^-1 nu``; Bar-Shalom, Li and Kirubarajan,
+  *Estimation with Applications to Tracking and Navigation*, 2001, sec. 5.4): a consistent filter's NIS
+  averages its number of measurements, and the mean over a window of N samples lies inside the chi-square
+  95 % band ``[chi2(0.025, N m) / N, chi2(0.975, N m) / N]``;
+* every ``advisory_interval_s``, advises the speed (:func:`twin.advisory.advise`) at the tracked state:
+  the table read at the tracked filling, its power and wear scaled by the charge-mass factor of the tracked
+  holdup (:class:`millbase.charge.ChargeModel`), the tracked bias added to the power drawn (it costs
+  energy and counts against the power limit; converted to mill net power by the model's own slope),
+  the tracked hardness. The uncertainty band is the range of the advice over the state's 1-sigma points
+  (``z +/- L e_i``, ``L L^T = P``), together with the candidates the table's errors cannot tell apart;
+* beside each advice, a model estimate of what following it over the interval would have changed against
+  what was run (electrical energy, ore ground, liner state), at the tracked state.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from millbase.errors import InputError
+
+from .historian import SIGNALS
+
+
+@dataclass(frozen=True)
+class TrackerSpec:
+    """``[tracker]`` of a plant_tracking scenario (noise model of the EKF and the intervals)."""
+    interval_s: float = 60.0
+    advisory_interval_s: float = 900.0
+    power_std: float = 20e3                 # measured power [W] (or current [A]) noise, 1 sigma
+    weight_std_kg: float = 1000.0
+    hardness_rate_std: float = 2e-4         # 1/sqrt(s)
+    power_bias_rate_std: float = 30.0       # W/sqrt(s) (A/sqrt(s) on current)
+    initial_power_bias_std: float = 100e3   # W (A)
+    initial_hardness_std: float = 0.3
+    initial_holdup_std_kg: float | None = None
+    holdup_rate_std_kg: float | None = None
+    running_speed_fraction: float = 0.3     # below this fraction of critical the mill counts as stopped
+    nis_window_h: float = 1.0
+
+
+def tracker_spec(t) -> TrackerSpec:
+    kw = {}
+    pos = lambda v: v > 0
+    for key, kind, hi, unit in (("interval_s", "float", 3600.0, "s"), ("advisory_interval_s", "float", 86400.0, "s"),
+                                ("power_std", "float", 1e8, "W (A on a current tag)"),
+                                ("weight_std_kg", "float", 1e7, "kg"), ("hardness_rate_std", "float", 1.0, "1/sqrt(s)"),
+                                ("power_bias_rate_std", "float", 1e6, "W/sqrt(s) (A/sqrt(s) on current)"),
+                                ("initial_power_bias_std", "float", 1e8, "W (A)"),
+                                ("initial_hardness_std", "float", 10.0, ""),
+                                ("initial_holdup_std_kg", "float", 1e8, "kg"), ("holdup_rate_std_kg", "float", 1e6, "kg/sqrt(s)"),
+                                ("running_speed_fraction", "float", 1.0, "of critical"), ("nis_window_h", "float", 1e3, "h")):
+        if t.has(key):
+            kw[key] = t.get(key, kind, check=lambda v, hi=hi: pos(v) and v <= hi, allowed=f"must be in (0, {hi:g}] {unit}")
+    t.finish()
+    s = TrackerSpec(**kw)
+    if s.advisory_interval_s < s.interval_s:
+        raise InputError("tracker.advisory_interval_s", s.advisory_interval_s,
+                         f"must be >= tracker.interval_s ({s.interval_s:g} s)")
+    return s
+
+
+# ------------------------------------------------------------------------------------------- the plant
+def build_plant(sc, case, t):
+    """The tracker's :class:`mpc.MillPlant` (exact table spline, wear scaled by the liner's factor), its
+    drive limits from the scenario's motor, and the ore's charge model."""
+    import mpc
+    from millbase import table_schema as schema
+    from millbase.charge import ChargeModel
+
+    from .closed_loop import wear_scaled_table
+    from .drive_transient import build_drive
+    from .tables import mill_facts
+
+    facts = mill_facts(t)
+    wc = facts.critical_speed_rad_s
+    lo, hi = sc.operation.speed_band_fraction_critical
+    ax = t.axes["speed_fraction_critical"]
+    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
+        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
+                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
+    ore_kw = dict(sc.ore.charge)
+    ch = ChargeModel.from_table(t.meta, ore_kw.get("ball_filling_fraction", 0.30), facts.volume_m3,
+                                ore_kw.get("ore_bulk_density_kg_m3", 1900.0))
+    if "feed_trip_filling" in ore_kw:
+        if ch.reading == "voids":
+            raise InputError("ore.feed_trip_filling", ore_kw["feed_trip_filling"], "is a filling; this table's ore sits "
+                             "in the ball bed's voids: give feed_trip_holdup_kg")
+        ore_kw["feed_trip_holdup_kg"] = ch.holdup_at_filling(ore_kw.pop("feed_trip_filling"))
+    w0 = sc.liner.state
+    J0 = sc.operation.filling_fraction
+    s0 = sc.operation.speed_fraction_critical or 0.5 * (lo + hi)
+    table_power = lambda speed, J: float(t.evaluate(schema.NET_POWER, speed / wc, J0, w0, extrapolation="clamp"))
+    system, _ = build_drive(sc, case, "reduced", power=table_power)
+    limits = mpc.DriveLimits.from_drive(system, operating_point=(s0 * wc, J0), speed_min_fraction_critical=lo,
+                                        speed_max_fraction_critical=hi,
+                                        drive_time_constant_s=sc.drive.drive_time_constant_s)
+    ore = mpc.OreSettings(specific_energy_kWh_t=sc.ore.specific_energy_kWh_t, **ore_kw)
+    econ = mpc.EconomicSettings(energy_price_per_MWh=1000.0 * sc.economics.energy_price_per_kWh,
+                                relining_cost=sc.economics.reline_cost)
+    plant = mpc.MillPlant(wear_scaled_table(t, sc.liner.wear_scale_factor), limits, ore, econ, model="spline",
+                          grinding_power=sc.ore.grinding_power)
+    return plant, facts
+
+
+def liner_readings(sc, facts):
+    """(operating hours, liner state w, its 1-sigma) of the scenario's liner measurements, or None."""
+    if sc.liner.measurements_csv is None:
+        return None
+    from .calibration import read_measurements
+
+    m = read_measurements(sc.liner.measurements_csv)
+    sd = sc.liner.measurement_std
+    if m.quantity == "liner_mass_kg":
+        w = (facts.liner_mass_new_kg - m.values) / facts.liner_wearable_mass_kg
+        w_sd = sd / facts.liner_wearable_mass_kg
+    elif m.quantity == "liner_volume_m3":
+        V_new = facts.liner_mass_new_kg / facts.liner_density_kg_m3
+        w = (V_new - m.values) / facts.wearable_volume_m3
+        w_sd = sd / facts.wearable_volume_m3
+    else:
+        raise InputError("liner.measurements_csv", str(sc.liner.measurements_csv),
+                         "a plant_tracking scenario reads liner_mass_kg or liner_volume_m3 (lifter heights need the "
+                         "worn profiles of a maintenance plan)")
+    return m.operating_h, w, w_sd
+
+
+class PlantTracker:
+    """The tracker of one mill (see the module docstring)."""
+
+    def __init__(self, sc, case, t, policy, *, power_signal: str = "power"):
+        import mpc
+
+        self.sc, self.t, self.policy = sc, t, policy
+        self.spec = sc.tracker
+        self.plant, self.facts = build_plant(sc, case, t)
+        self.wc = self.facts.critical_speed_rad_s
+        self.power_signal = power_signal
+        sp = self.spec
+        es = mpc.EKFSettings(power_std_W=sp.power_std, weight_std_kg=sp.weight_std_kg,
+                             holdup_rate_std_kg=sp.holdup_rate_std_kg, hardness_rate_std=sp.hardness_rate_std,
+                             initial_holdup_std_kg=sp.initial_holdup_std_kg, initial_hardness_std=sp.initial_hardness_std,
+                             power_bias_rate_std_W=sp.power_bias_rate_std, initial_power_bias_std_W=sp.initial_power_bias_std,
+                             power_output="power_W" if power_signal == "power" else "stator_current_A")
+        self.ekf = mpc.EKF(self.plant, es, holdup0_kg=sc.operation.ore_holdup_kg, hardness0=sc.ore.hardness_factor)
+        self.charge = self.plant.charge
+        from .runner import _economics, _reline_state
+
+        w_rel, _ = _reline_state(sc, self.facts)
+        self.econ = _economics(sc, self.facts, w_rel)
+        self.w = float(sc.liner.state)
+        self.w_ref, self.w_sd_ref = self.w, 0.0
+        self.w_sd = 0.0
+        self.operating_h = float(sc.liner.operating_h_at_start or 0.0)
+        self.readings = liner_readings(sc, self.facts)
+        self.next_reading = 0
+        if self.readings is not None:       # readings before the start are history: the first one after it
+            self.next_reading = int(np.searchsorted(self.readings[0], self.operating_h, side="right"))
+        self.last_good = {}                 # signal -> (value, elapsed s)
+        self.last_input = {"speed": None, "feed": None}
+        self.elapsed_s = 0.0
+        self.handling = {sig: {"held": 0, "skipped": 0} for sig in SIGNALS}
+        self.stopped = None
+
+    # ---------------------------------------------------------------------------------- one interval
+    def _apply(self, sig, value, reason):
+        """The value the tracker uses for ``sig`` this interval, or None; the action taken."""
+        if reason == "" and value is not None and math.isfinite(value):
+            self.last_good[sig] = (value, self.elapsed_s)
+            return value, ""
+        act = self.policy.action(reason or "nan")
+        if act == "stop":
+            return None, "stop"
+        if act == "hold" and sig in self.last_good and self.elapsed_s - self.last_good[sig][1] <= self.policy.hold_max_s:
+            self.handling[sig]["held"] += 1
+            return self.last_good[sig][0], "hold"
+        self.handling[sig]["skipped"] += 1
+        return None, "skip"
+
+    def step(self, values: dict, reasons: dict, dt_s: float) -> dict:
+        """Advance over one interval of ``dt_s`` with the interval's signals (SI; ``reasons`` per signal, ""
+        for good). Returns the interval's row; ``self.stopped`` is set when the policy stops the tracking."""
+        self.elapsed_s += dt_s
+        used, acts = {}, {}
+        for sig in values:                  # water and sound are cleaned and counted, not used
+            if sig not in ("speed", "feed", "power", "current", "load"):
+                continue
+            used[sig], acts[sig] = self._apply(sig, values[sig], reasons.get(sig, ""))
+            if acts[sig] == "stop":
+                self.stopped = {"signal": sig, "reason": reasons.get(sig) or "nan", "elapsed_s": self.elapsed_s}
+                return None
+        speed, feed = used.get("speed"), used.get("feed")
+        inputs_ok = speed is not None and feed is not None
+        if speed is not None:
+            self.last_input["speed"] = speed
+        if feed is not None:
+            self.last_input["feed"] = feed
+        sp_use = self.last_input["speed"] if speed is None else speed
+        fd_use = self.last_input["feed"] if feed is None else feed
+        if sp_use is None or fd_use is None:            # nothing known yet to predict with
+            return {"update": "none", **{f"{s}_action": a for s, a in acts.items()}}
+        pw = used.get(self.power_signal)
+        wt = used.get("load")
+        if not inputs_ok:                               # an input missing: predict with the last, no correction
+            pw = wt = None
+        e = self.ekf.update(sp_use, sp_use, pw, wt, self.w, fd_use, dt_s)
+        sd = self.ekf.std
+        # the liner: dw/dt at the tracked point (the plant's wear output is scaled by k and the charge factor)
+        x = [sp_use, e["ore_holdup_kg"], e["hardness"]]
+        y = self.plant.outputs(x, sp_use, [self.w, fd_use])
+        dw = y["wear_volume_rate_m3_s"] / self.facts.wearable_volume_m3 * dt_s
+        running = sp_use >= self.spec.running_speed_fraction * self.wc
+        if running:
+            self.w += dw
+            self.operating_h += dt_s / 3600.0
+        self.w_sd = math.hypot(self.w_sd_ref, self.sc.liner.wear_scale_factor_rel_sd * (self.w - self.w_ref))
+        reading = None
+        w_pred, w_pred_sd = self.w, self.w_sd
+        if self.readings is not None and self.next_reading < len(self.readings[0]) \
+                and self.operating_h >= self.readings[0][self.next_reading]:
+            i = self.next_reading
+            z, r_sd = float(self.readings[1][i]), float(self.readings[2])
+            K = self.w_sd**2 / (self.w_sd**2 + r_sd**2)
+            reading = z
+            self.w = self.w + K * (z - self.w)
+            self.w_sd = math.sqrt(max((1.0 - K) * self.w_sd**2, 0.0))
+            self.w_ref, self.w_sd_ref = self.w, self.w_sd
+            self.next_reading += 1
+        n_meas = self.ekf.last_dof
+        row = {"speed_fraction_critical": sp_use / self.wc, "speed_rpm": sp_use * 60.0 / (2.0 * math.pi),
+               "feed_t_h": fd_use * 3.6,
+               f"{self.power_signal}_measured": values.get(self.power_signal),
+               f"{self.power_signal}_predicted": self.ekf.last_prediction[0],
+               "weight_measured_kg": values.get("load"), "weight_predicted_kg": self.ekf.last_prediction[1],
+               "ore_holdup_kg": e["ore_holdup_kg"], "ore_holdup_sd_kg": sd["ore_holdup_kg"],
+               "hardness": e["hardness"], "hardness_sd": sd["hardness"],
+               "power_bias": e.get("power_bias_W", float("nan")), "power_bias_sd": sd.get("power_bias_W", float("nan")),
+               "filling_fraction": e["filling_fraction"], "liner_state": self.w, "liner_state_sd": self.w_sd,
+               "liner_reading": reading, "liner_state_predicted": w_pred, "liner_state_predicted_sd": w_pred_sd,
+               "operating_h": self.operating_h,
+               "nis": self.ekf.last_nis, "nis_dof": n_meas,
+               "update": "predict_only" if n_meas == 0 else "full" if n_meas == 2 else "partial"}
+        for s_, a in acts.items():
+            row[f"{s_}_flag"] = reasons.get(s_, "")
+            row[f"{s_}_action"] = a
+        return row
+
+    # ---------------------------------------------------------------------------------- advice
+    def _advise_at(self, z, speed, feed):
+        from .advisory import advise
+
+        sc, op = self.sc, self.sc.operation
+        lo_h, hi_h = self.ekf.settings.hardness_bounds
+        M = max(float(z[0]), 0.0)
+        H = min(max(float(z[1]), lo_h), hi_h)
+        ch = self.charge
+        J = op.filling_fraction if ch.reading == "voids" else float(ch.table_filling(M))
+        ax = self.t.axes["filling_fraction"]
+        J = min(max(J, float(ax[0])), float(ax[-1]))
+        k = float(ch.power_factor(M))
+        b_net = self._bias_net_of(float(z[2]), M, H, speed, feed) if len(z) == 3 else 0.0
+        half = sc.ore.charge.get("ore_half_saturation_kg")
+        return advise(self.t, self.facts, self.econ, filling_fraction=J, liner_state=min(self.w, float(self.t.axes["liner_state"][-1])),
+                      band=op.speed_band_fraction_critical, objective=op.objective, max_power_W=op.max_power_W,
+                      candidates=op.candidates, wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=H,
+                      currency=sc.economics.currency, wear_scale_factor_rel_sd=sc.liner.wear_scale_factor_rel_sd or 0.0,
+                      charge_factor=k, power_bias_W=b_net, holdup_kg=M if half is not None else None), (M, H, J, k, b_net)
+
+    def _bias_net_of(self, b, M, H, speed, feed):
+        """A bias b of the measured signal as mill net power [W]: b / (d measured / d net power) at the point."""
+        if b == 0.0 or not self.ekf.bias_state:
+            return 0.0
+        p = [self.w, feed]
+        dM = max(1e-3 * M, 10.0)
+        y0 = self.plant.outputs([speed, M, H], speed, p)
+        y1 = self.plant.outputs([speed, M + dM, H], speed, p)
+        key = "power_W" if self.power_signal == "power" else "stator_current_A"
+        dP, dy = y1["net_power_W"] - y0["net_power_W"], y1[key] - y0[key]
+        return 0.0 if abs(dy) < 1e-12 else b * dP / dy
+
+    def advise(self):
+        """The advice at the tracked state, its band over the 1-sigma points, and the state it used."""
+        speed = self.last_input["speed"] or 0.5 * sum(self.sc.operation.speed_band_fraction_critical) * self.wc
+        feed = self.last_input["feed"] or 0.0
+        z = np.array(self.ekf.z, float)
+        a, (M, H, J, k, b_net) = self._advise_at(z, speed, feed)
+        P = 0.5 * (self.ekf.P + self.ekf.P.T)
+        try:
+            L = np.linalg.cholesky(P + 1e-12 * np.diag(np.maximum(np.diag(P), 1e-12)))
+        except np.linalg.LinAlgError:
+            L = np.diag(np.sqrt(np.maximum(np.diag(P), 0.0)))
+        pts = np.array([z + sgn * L[:, i] for i in range(len(z)) for sgn in (1.0, -1.0)])
+        speeds = [a.speed_fraction_critical, *self._grid_optima(pts, speed, feed)]
+        c = a.candidates
+        same = c.loc[c["indistinguishable_from_best"], "speed_fraction_critical"]
+        lo = min(min(speeds), float(same.min()) if len(same) else a.speed_fraction_critical)
+        hi = max(max(speeds), float(same.max()) if len(same) else a.speed_fraction_critical)
+        return a, (lo, hi), {"ore_holdup_kg": M, "hardness": H, "filling_fraction": J, "charge_factor": k,
+                             "power_bias_net_W": b_net, "liner_state": self.w}
+
+    BAND_GRID = 81      # speeds over the band at which the 1-sigma points' optima are read (0.25 % of critical
+                        # apart on a 0.65-0.85 band)
+
+    def _grid_optima(self, zs, speed, feed):
+        """The best speed on a grid of :attr:`BAND_GRID` speeds over the band for each state of ``zs`` (one
+        vectorised evaluation of the operating point; the central advice is refined, these are not)."""
+        from .tables import operating_point
+
+        sc, op = self.sc, self.sc.operation
+        lo, hi = op.speed_band_fraction_critical
+        s = np.linspace(lo, hi, self.BAND_GRID)
+        lo_h, hi_h = self.ekf.settings.hardness_bounds
+        M = np.maximum(zs[:, 0], 0.0)
+        H = np.clip(zs[:, 1], lo_h, hi_h)
+        ch = self.charge
+        ax = self.t.axes["filling_fraction"]
+        J = np.full_like(M, op.filling_fraction) if ch.reading == "voids" else np.asarray(ch.table_filling(M), float)
+        J = np.clip(J, float(ax[0]), float(ax[-1]))
+        k = np.asarray(ch.power_factor(M), float) * np.ones_like(M)
+        b = np.array([self._bias_net_of(float(z[2]), m, h, speed, feed) if len(z) == 3 else 0.0
+                      for z, m, h in zip(zs, M, H)])
+        half = sc.ore.charge.get("ore_half_saturation_kg")
+        col = lambda v: np.asarray(v, float)[:, None]
+        w = min(self.w, float(self.t.axes["liner_state"][-1]))
+        p = operating_point(self.t, self.facts, self.econ, s[None, :], col(J), w,
+                            wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=col(H), charge_factor=col(k),
+                            power_bias_W=col(b), holdup_kg=col(M) if half is not None else None, extrapolation="clamp")
+        obj = p["cost_per_t"] if op.objective == "min_cost_per_tonne" else -p["throughput_t_h"]
+        if op.max_power_W is not None:
+            obj = np.where(p["net_power_W"] <= op.max_power_W, obj, np.inf)
+        best = np.argmin(obj, axis=1)
+        ok = np.isfinite(obj[np.arange(len(zs)), best])
+        # no feasible speed at a point: the lowest power there (where the advice goes at the limit)
+        low = np.argmin(p["net_power_W"], axis=1)
+        return s[np.where(ok, best, low)].tolist()
+
+    def what_if(self, state, advised_fraction, actual_fraction, dt_s):
+        """Model estimate of following the advice instead of what was run over ``dt_s``: the change in
+        electrical energy [kWh], ore ground [t] and liner state [-] (advised minus actual)."""
+        from .tables import operating_point
+
+        sc = self.sc
+        kw = dict(wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=state["hardness"],
+                  charge_factor=state["charge_factor"], power_bias_W=state["power_bias_net_W"],
+                  holdup_kg=state["ore_holdup_kg"] if sc.ore.charge.get("ore_half_saturation_kg") is not None else None,
+                  extrapolation="clamp")
+        w = min(state["liner_state"], float(self.t.axes["liner_state"][-1]))
+        p = operating_point(self.t, self.facts, self.econ, np.array([advised_fraction, actual_fraction]),
+                            state["filling_fraction"], w, **kw)
+        d = lambda name: float(p[name][0] - p[name][1])
+        return {"energy_kWh": d("electrical_power_W") * dt_s / 3.6e6, "ore_t": d("throughput_kg_s") * dt_s / 1000.0,
+                "liner_state": d("liner_state_rate_1_s") * dt_s,
+                "cost": (d("energy_cost_rate_per_s") + d("liner_cost_rate_per_s")) * dt_s}
+
+
+# ------------------------------------------------------------------------------------------- replay
+def nis_consistency(nis, dof, per_window: int):
+    """Windows of ``per_window`` updates: (mean NIS / dof per window, whether it lies in the chi-square 95 %
+    band of the window's total dof)."""
+    from scipy.stats import chi2
+
+    nis, dof = np.asarray(nis, float), np.asarray(dof, float)
+    ok = np.isfinite(nis) & (dof > 0)
+    nis, dof = nis[ok], dof[ok]
+    out = []
+    for i in range(0, len(nis) - per_window + 1, per_window):
+        n, m = nis[i:i + per_window].sum(), dof[i:i + per_window].sum()
+        out.append((n / m, bool(chi2.ppf(0.025, m) <= n <= chi2.ppf(0.975, m))))
+    return out
+
+
+def replay(sc, case, t, progress: bool = False):
+    """Track the historian export of ``sc`` interval by interval: (tracking frame, advice frame, data
+    quality summary, tracker)."""
+    import pandas as pd
+
+    from .historian import clean, read_export
+
+    h = sc.historian
+    dt = sc.tracker.interval_s
+    tr = PlantTracker(sc, case, t, h.policy, power_signal="power" if "power" in h.tags else "current")
+    data = clean(h, read_export(h), dt, tr.wc)
+    n = len(data.time)
+    adv_every = max(1, int(round(sc.tracker.advisory_interval_s / dt)))
+    rows, advice = [], []
+    pending = None                         # the last advice, waiting for the speeds actually run after it
+    run_speeds = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, unit="interval", desc="tracking", mininterval=1.0)
+    for i in range(n):
+        vals = {s: float(data.values[s][i]) for s in h.tags}
+        rs = {s: data.reasons[s][i] for s in h.tags}
+        row = tr.step(vals, rs, dt)
+        if bar is not None:
+            bar.update(1)
+        if row is None:
+            break
+        row = {"time": data.time[i], **row}
+        rows.append(row)
+        if "speed_fraction_critical" in row and rs["speed"] == "":
+            run_speeds.append(row["speed_fraction_critical"])
+        if (i + 1) % adv_every == 0 and "hardness" in row:
+            if pending is not None and run_speeds:
+                act = float(np.mean(run_speeds))
+                pending["actual_speed_fraction_critical"] = act
+                wi = tr.what_if(pending.pop("_state"), pending["advised_speed_fraction_critical"], act,
+                                sc.tracker.advisory_interval_s)
+                pending.update({f"if_followed_{k}": v for k, v in wi.items()})
+            if pending is not None:
+                pending.pop("_state", None)
+                advice.append(pending)
+            a, band, state = tr.advise()
+            pending = {"time": data.time[i], "advised_speed_fraction_critical": a.speed_fraction_critical,
+                       "advised_speed_rpm": a.speed_rpm, "band_low_fraction_critical": band[0],
+                       "band_high_fraction_critical": band[1], "binding": a.binding, "reason": a.reason,
+                       "net_power_at_advice_W": a.point["net_power_W"], "cost_per_t_at_advice": a.point["cost_per_t"],
+                       **{f"tracked_{k}": v for k, v in state.items()}, "_state": state}
+            run_speeds = []
+    if pending is not None:
+        pending.pop("_state", None)
+        advice.append(pending)
+    if bar is not None:
+        bar.close()
+    frame = pd.DataFrame(rows)
+    adv = pd.DataFrame(advice)
+    return frame, adv, data, tr
+
+
+# ------------------------------------------------------------------------------------------- the scenario kind
+def run_plant_tracking(sc, case, out, store):
+    """The ``plant_tracking`` kind for :func:`twin.runner.run`: replay, summary, report sections and series."""
+    import time as _time
+
+    from scipy.stats import chi2
+
+    from . import report as rp
+    from .tables import load_table
+
+    t = load_table(sc.mill.table_path, case)
+    t0 = _time.perf_counter()
+    frame, adv, data, tr = replay(sc, case, t)
+    wall = _time.perf_counter() - t0
+    if frame.empty or "hardness" not in frame:
+        raise InputError("historian.file", str(sc.historian.path), "no interval could be tracked (no speed and feed "
+                                                                   "known before the tracking stopped)")
+    ps = tr.power_signal
+    unit = "W" if ps == "power" else "A"
+    per = max(1, int(round(sc.tracker.nis_window_h * 3600.0 / sc.tracker.interval_s)))
+    win = nis_consistency(frame["nis"], frame["nis_dof"], per)
+    ok = np.isfinite(frame["nis"].to_numpy(float)) & (frame["nis_dof"].to_numpy(float) > 0)
+    nis_mean = float(frame.loc[ok, "nis"].sum() / frame.loc[ok, "nis_dof"].sum()) if ok.any() else float("nan")
+    last = frame.dropna(subset=["hardness"]).iloc[-1]
+    quality = data.summary()
+    quality["handling"] = {s: v for s, v in tr.handling.items() if s in sc.historian.tags}
+    quality["policy"] = {k: getattr(sc.historian.policy, k) for k in ("on_nan", "on_bad_quality", "on_out_of_range",
+                                                                      "on_stuck", "on_spike", "on_gap",
+                                                                      "hold_max_s")}
+    followed = {}
+    for key, label in (("energy_kWh", "electrical_energy_kWh"), ("ore_t", "ore_ground_t"),
+                       ("liner_state", "liner_state"), ("cost", "cost")):
+        col = f"if_followed_{key}"
+        followed[label] = float(adv[col].sum()) if col in adv else float("nan")
+    span_h = float((frame["time"].iloc[-1] - frame["time"].iloc[0]).total_seconds() / 3600.0)
+    results = {
+        "span_h": span_h, "intervals_tracked": int(len(frame)), "stopped": tr.stopped,
+        "estimate_end": {"ore_holdup_kg": float(last["ore_holdup_kg"]), "ore_holdup_sd_kg": float(last["ore_holdup_sd_kg"]),
+                         "hardness": float(last["hardness"]), "hardness_sd": float(last["hardness_sd"]),
+                         f"power_bias_{unit}": float(last["power_bias"]), f"power_bias_sd_{unit}": float(last["power_bias_sd"]),
+                         "filling_fraction": float(last["filling_fraction"])},
+        "liner_state_start": float(sc.liner.state), "liner_state_end": float(last["liner_state"]),
+        "liner_state_sd_end": float(last["liner_state_sd"]), "operating_h_end": float(last["operating_h"]),
+        "liner_readings_applied": int(frame["liner_reading"].notna().sum()),
+        "nis": {"mean_per_measurement": nis_mean, "windows": len(win), "window_h": sc.tracker.nis_window_h,
+                "windows_inside_95pct": int(sum(w[1] for w in win)),
+                "share_inside_95pct": float(np.mean([w[1] for w in win])) if win else float("nan"),
+                "reading": "a consistent filter averages 1 per measurement; the share of windows inside the chi-square "
+                           "95 % band should be near 0.95 (lower: the model or its noise settings miss the data)"},
+        "advisories": int(len(adv)),
+        "advised_speed_mean_fraction_critical": float(adv["advised_speed_fraction_critical"].mean()) if len(adv) else None,
+        "actual_speed_mean_fraction_critical": float(adv["actual_speed_fraction_critical"].mean())
+        if "actual_speed_fraction_critical" in adv else None,
+        "if_advice_followed_model_estimate": {**followed,
+                                              "note": "model estimate (the tracked state, the table and the economics), "
+                                                      "advised minus actual summed over the advisory intervals; not a "
+                                                      "measurement"},
+        "data_quality": quality, "tracker_wall_s": wall,
+        "store_role": "observed",
+    }
+    frame = frame.copy()
+    frame["time"] = [x.isoformat() for x in frame["time"]]
+    adv = adv.copy()
+    if len(adv):
+        adv["time"] = [x.isoformat() for x in adv["time"]]
+    imgs = _plots(frame, adv, tr, out, unit, sc)
+    qrows = [(f"{sig}: {kind}", v) for sig, c in quality["by_tag"].items() for kind, v in c.items() if v]
+    qrows += [(f"rows: {k}", v) for k, v in quality["rows"].items()]
+    qrows += [(f"{sig}: held / skipped intervals", f"{h['held']} / {h['skipped']}") for sig, h in quality["handling"].items()]
+    e = results["estimate_end"]
+    est_rows = [("ore holdup [t]", f"{e['ore_holdup_kg'] / 1e3:.2f} ± {e['ore_holdup_sd_kg'] / 1e3:.2f}"),
+                ("ore hardness factor", f"{e['hardness']:.3f} ± {e['hardness_sd']:.3f}"),
+                (f"power-model bias (measured − table) [{'kW' if unit == 'W' else 'A'}]",
+                 f"{e[f'power_bias_{unit}'] / (1e3 if unit == 'W' else 1):.1f} ± {e[f'power_bias_sd_{unit}'] / (1e3 if unit == 'W' else 1):.1f}"),
+                ("liner state w", f"{results['liner_state_end']:.4f} ± {results['liner_state_sd_end']:.4f}"),
+                ("mean NIS per measurement (1 when consistent)", nis_mean),
+                ("NIS windows inside the 95 % band", f"{results['nis']['windows_inside_95pct']} of {len(win)}")]
+    fol_rows = [("electrical energy [kWh]", followed["electrical_energy_kWh"]), ("ore ground [t]", followed["ore_ground_t"]),
+                ("liner state", followed["liner_state"]), (f"energy and liner cost [{sc.economics.currency}]", followed["cost"])]
+    stop_par = ([f"The tracking stopped at {tr.stopped['elapsed_s'] / 3600:.2f} h: {tr.stopped['signal']} was "
+                 f"{tr.stopped['reason']} and the scenario's policy for it is 'stop'."] if tr.stopped else [])
+    sections = [
+        rp.Section("Tracked state", stop_par + [
+            f"{len(frame)} intervals of {sc.tracker.interval_s:g} s over {span_h:.1f} h from {sc.historian.path.name}. "
+            "The EKF follows the ore holdup, the ore hardness and the table's power bias; bands are ±2 sigma."],
+            [(imgs["power"], "Measured and predicted (one step ahead) power"), (imgs["state"], "Estimates with their ±2σ bands"),
+             (imgs["nis"], "Normalised innovations squared, hourly means, with the chi-square 95 % band")],
+            [("At the end of the export", est_rows)]),
+        rp.Section("Advice along the way", [
+            f"{len(adv)} advisories, every {sc.tracker.advisory_interval_s / 60:g} min, at the tracked state. The band is "
+            "the range of the advice over the state's 1-sigma points and the candidates the table cannot tell apart.",
+            "What following the advice would have changed is a model estimate, not a measurement."],
+            [(imgs["advice"], "Advised speed with its band, and the speed run")],
+            [("If the advice had been followed (model estimate, advised − actual)", fol_rows)]),
+        rp.Section("Data quality", ["Every bad sample found in the export, by tag and kind, and how the tracker handled "
+                                    "the intervals it left without a value (docs/plant_data.md)."],
+                   [(imgs["quality"], "Bad data over time")], [("Counts", qrows)]),
+    ]
+    rates = {"tracker_interval_s": sc.tracker.interval_s, "advisory_interval_s": sc.tracker.advisory_interval_s,
+             "tracker_wall_s_per_interval": wall / max(len(frame), 1)}
+    files = list(imgs.values())
+    return rp.KindOutput(results, sections, {"tracking": frame, "advice": adv}, files, rates)
+
+
+def _plots(frame, adv, tr, out, unit, sc):
+    import pandas as pd
+
+    from . import report as rp
+
+    t = pd.to_datetime(frame["time"], utc=True)
+    imgs = {}
+    ps = tr.power_signal
+    f = 1e-3 if unit == "W" else 1.0
+    u = "kW" if unit == "W" else "A"
+    fig, ax = rp.figure(2, 1, size=(9, 6), sharex=True)
+    ax[0, 0].plot(t, frame[f"{ps}_measured"] * f, ".", ms=1.5, label="measured", color="0.5")
+    ax[0, 0].plot(t, frame[f"{ps}_predicted"] * f, "-", lw=0.8, label="predicted (EKF, one step)", color="C0")
+    ax[0, 0].set_ylabel(f"{'motor power' if unit == 'W' else 'stator current'} [{u}]")
+    ax[0, 0].legend(fontsize=8)
+    ax[1, 0].plot(t, frame["weight_measured_kg"] / 1e3, ".", ms=1.5, color="0.5", label="measured")
+    ax[1, 0].plot(t, frame["weight_predicted_kg"] / 1e3, "-", lw=0.8, color="C1", label="predicted")
+    ax[1, 0].set_ylabel("mill weight [t]")
+    ax[1, 0].legend(fontsize=8)
+    imgs["power"] = rp.save(fig, out / "tracking_power.png")
+    fig, ax = rp.figure(4, 1, size=(9, 9), sharex=True)
+    for i, (col, sd, lab, k) in enumerate((("ore_holdup_kg", "ore_holdup_sd_kg", "ore holdup [t]", 1e-3),
+                                           ("hardness", "hardness_sd", "ore hardness factor", 1.0),
+                                           ("power_bias", "power_bias_sd", f"power bias [{u}]", f),
+                                           ("liner_state", "liner_state_sd", "liner state w", 1.0))):
+        y, s = frame[col].to_numpy(float) * k, frame[sd].to_numpy(float) * k
+        ax[i, 0].plot(t, y, lw=0.9)
+        ax[i, 0].fill_between(t, y - 2 * s, y + 2 * s, alpha=0.25, lw=0)
+        ax[i, 0].set_ylabel(lab)
+    imgs["state"] = rp.save(fig, out / "tracking_state.png")
+    fig, ax = rp.figure(1, 1, size=(9, 3.2))
+    per = max(1, int(round(3600.0 / sc.tracker.interval_s)))
+    ok = np.isfinite(frame["nis"].to_numpy(float)) & (frame["nis_dof"].to_numpy(float) > 0)
+    g = frame.loc[ok].reset_index(drop=True)
+    if len(g) >= per:
+        from scipy.stats import chi2
+
+        idx = np.arange(len(g)) // per
+        m = g.groupby(idx).agg(nis=("nis", "sum"), dof=("nis_dof", "sum"), time=("time", "first"))
+        tm = pd.to_datetime(m["time"], utc=True)
+        ax[0, 0].plot(tm, m["nis"] / m["dof"], ".-", lw=0.7, ms=3, label="hourly mean NIS per measurement")
+        ax[0, 0].plot(tm, chi2.ppf(0.975, m["dof"]) / m["dof"], "r:", lw=0.8, label="95 % band")
+        ax[0, 0].plot(tm, chi2.ppf(0.025, m["dof"]) / m["dof"], "r:", lw=0.8)
+        ax[0, 0].set_yscale("log")
+        ax[0, 0].legend(fontsize=8)
+    ax[0, 0].set_ylabel("NIS / dof")
+    imgs["nis"] = rp.save(fig, out / "tracking_nis.png")
+    fig, ax = rp.figure(1, 1, size=(9, 3.5))
+    if len(adv):
+        ta = pd.to_datetime(adv["time"], utc=True)
+        ax[0, 0].step(ta, 100 * adv["advised_speed_fraction_critical"], where="post", label="advised", color="C2")
+        ax[0, 0].fill_between(ta, 100 * adv["band_low_fraction_critical"], 100 * adv["band_high_fraction_critical"],
+                              step="post", alpha=0.2, color="C2", lw=0, label="band")
+    ax[0, 0].plot(t, 100 * frame["speed_fraction_critical"], lw=0.7, color="k", label="run by the operator")
+    ax[0, 0].set_ylabel("speed [% of critical]")
+    ax[0, 0].legend(fontsize=8)
+    imgs["advice"] = rp.save(fig, out / "tracking_advice.png")
+    fig, ax = rp.figure(1, 1, size=(9, 3.2))
+    sigs = [s for s in ("speed", "feed", "power", "current", "load") if f"{s}_flag" in frame]
+    kinds = ["nan", "out_of_range", "stuck", "spike", "gap", "missing_day", "bad_quality"]
+    for j, s in enumerate(sigs):
+        fl = frame[f"{s}_flag"].fillna("").to_numpy(object)
+        for c, kd in enumerate(kinds):
+            m = fl == kd
+            if m.any():
+                ax[0, 0].plot(t[m], np.full(m.sum(), j), "|", ms=8, color=f"C{c}",
+                              label=kd if j == 0 or not any(frame[f"{q}_flag"].eq(kd).any() for q in sigs[:j]) else None)
+    ax[0, 0].set_yticks(range(len(sigs)), sigs)
+    ax[0, 0].legend(fontsize=7, ncol=4, loc="upper right")
+    imgs["quality"] = rp.save(fig, out / "tracking_quality.png")
+    return imgs
