@@ -11,6 +11,7 @@ subtracted with the liner state given).
 """
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -127,7 +128,7 @@ class EKF:
             d.append(s.initial_power_bias_std_W**2)
         self.z = np.array(z, float)
         self.P = np.diag(d)
-        self.innovations = []
+        self.innovations = collections.deque(maxlen=1024)     # the latest innovations (a live tracker runs for months)
         self.last_nis = float("nan")            # normalised innovation squared of the last update, and its dof
         self.last_dof = 0
         self.last_prediction = (float("nan"), float("nan"))

@@ -258,7 +258,7 @@ def run(scenario, out, *, progress: bool = False, overwrite: bool = False) -> Tw
                       "maintenance_planning": _maintenance, "plant_tracking": _plant_tracking}[scenario.kind]
             _stage(progress, f"{scenario.kind.replace('_', ' ')} {scenario.name}: building "
                              + ", ".join(comp.as_dict()["built"]))
-            if scenario.kind == "closed_loop":
+            if scenario.kind in ("closed_loop", "plant_tracking"):
                 kind = runner(scenario, case, work, pending, progress=progress)
             else:
                 kind = runner(scenario, case, work, pending)
@@ -369,10 +369,10 @@ def _advisory(sc, case, out, store):
 
 
 # ======================================================================================= plant tracking
-def _plant_tracking(sc, case, out, store):
+def _plant_tracking(sc, case, out, store, progress=False):
     from .tracking import run_plant_tracking
 
-    return run_plant_tracking(sc, case, out, store)
+    return run_plant_tracking(sc, case, out, store, progress=progress)
 
 
 # ======================================================================================= drive transient

@@ -386,6 +386,82 @@ def nis_consistency(nis, dof, per_window: int):
     return out
 
 
+class TrackingSession:
+    """A tracker fed interval by interval, with the advice at its cadence: the one loop of the replay and the
+    live service. ``interval(end, values, reasons)`` returns ``(row, closed_advice)``: the interval's row
+    (None once the policy stopped the tracking) and the advice whose interval just ended, completed with the
+    speed actually run after it and the model estimate of following it (None between advisories)."""
+
+    def __init__(self, sc, case, t):
+        h = sc.historian
+        self.sc = sc
+        self.tracker = PlantTracker(sc, case, t, h.policy, power_signal="power" if "power" in h.tags else "current")
+        self.dt = sc.tracker.interval_s
+        self.adv_every = max(1, int(round(sc.tracker.advisory_interval_s / self.dt)))
+        self.i = 0
+        self.pending = None                # the last advice, waiting for the speeds actually run after it
+        self.run_speeds = []
+        self.latest_advice = None
+
+    def interval(self, end, values, reasons):
+        tr = self.tracker
+        if tr.stopped is not None:
+            return None, None
+        row = tr.step(values, reasons, self.dt)
+        if row is None:
+            return None, None
+        self.i += 1
+        row = {"time": end, **row}
+        if "speed_fraction_critical" in row and reasons.get("speed", "") == "":
+            self.run_speeds.append(row["speed_fraction_critical"])
+        closed = None
+        if self.i % self.adv_every == 0 and "hardness" in row:
+            closed = self.close_advice()
+            a, band, state = tr.advise()
+            self.pending = {"time": end.isoformat(), "advised_speed_fraction_critical": a.speed_fraction_critical,
+                            "advised_speed_rpm": a.speed_rpm, "band_low_fraction_critical": band[0],
+                            "band_high_fraction_critical": band[1], "binding": a.binding, "reason": a.reason,
+                            "net_power_at_advice_W": a.point["net_power_W"], "cost_per_t_at_advice": a.point["cost_per_t"],
+                            **{f"tracked_{k}": v for k, v in state.items()}, "_state": state}
+            self.latest_advice = {k: v for k, v in self.pending.items() if k != "_state"}
+            self.run_speeds = []
+        return row, closed
+
+    def close_advice(self):
+        """The pending advice with what was run after it (None when there is none)."""
+        p = self.pending
+        if p is None:
+            return None
+        self.pending = None
+        state = p.pop("_state")
+        if self.run_speeds:
+            act = float(np.mean(self.run_speeds))
+            p["actual_speed_fraction_critical"] = act
+            wi = self.tracker.what_if(state, p["advised_speed_fraction_critical"], act, self.sc.tracker.advisory_interval_s)
+            p.update({f"if_followed_{k}": v for k, v in wi.items()})
+        return p
+
+    # ------------------------------------------------------------------------- saved state (the live service)
+    def state_dict(self) -> dict:
+        tr, e = self.tracker, self.tracker.ekf
+        return {"i": self.i, "pending": self.pending, "run_speeds": list(self.run_speeds),
+                "latest_advice": self.latest_advice,
+                "ekf": {"z": e.z.tolist(), "P": e.P.tolist()},
+                "tracker": {k: getattr(tr, k) for k in ("w", "w_sd", "w_ref", "w_sd_ref", "operating_h", "next_reading",
+                                                        "elapsed_s", "handling", "stopped")}
+                | {"last_good": {k: list(v) for k, v in tr.last_good.items()}, "last_input": dict(tr.last_input)}}
+
+    def load_state(self, d: dict) -> None:
+        tr, e = self.tracker, self.tracker.ekf
+        self.i, self.pending, self.run_speeds = int(d["i"]), d["pending"], list(d["run_speeds"])
+        self.latest_advice = d.get("latest_advice")
+        e.z, e.P = np.array(d["ekf"]["z"], float), np.array(d["ekf"]["P"], float)
+        for k, v in d["tracker"].items():
+            if k == "last_good":
+                v = {s: tuple(x) for s, x in v.items()}
+            setattr(tr, k, v)
+
+
 def replay(sc, case, t, progress: bool = False):
     """Track the historian export of ``sc`` interval by interval: (tracking frame, advice frame, data
     quality summary, tracker)."""
@@ -394,14 +470,11 @@ def replay(sc, case, t, progress: bool = False):
     from .historian import clean, read_export
 
     h = sc.historian
-    dt = sc.tracker.interval_s
-    tr = PlantTracker(sc, case, t, h.policy, power_signal="power" if "power" in h.tags else "current")
-    data = clean(h, read_export(h), dt, tr.wc)
+    ses = TrackingSession(sc, case, t)
+    tr = ses.tracker
+    data = clean(h, read_export(h), ses.dt, tr.wc)
     n = len(data.time)
-    adv_every = max(1, int(round(sc.tracker.advisory_interval_s / dt)))
     rows, advice = [], []
-    pending = None                         # the last advice, waiting for the speeds actually run after it
-    run_speeds = []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -410,44 +483,24 @@ def replay(sc, case, t, progress: bool = False):
     for i in range(n):
         vals = {s: float(data.values[s][i]) for s in h.tags}
         rs = {s: data.reasons[s][i] for s in h.tags}
-        row = tr.step(vals, rs, dt)
+        row, closed = ses.interval(data.time[i], vals, rs)
         if bar is not None:
             bar.update(1)
         if row is None:
             break
-        row = {"time": data.time[i], **row}
         rows.append(row)
-        if "speed_fraction_critical" in row and rs["speed"] == "":
-            run_speeds.append(row["speed_fraction_critical"])
-        if (i + 1) % adv_every == 0 and "hardness" in row:
-            if pending is not None and run_speeds:
-                act = float(np.mean(run_speeds))
-                pending["actual_speed_fraction_critical"] = act
-                wi = tr.what_if(pending.pop("_state"), pending["advised_speed_fraction_critical"], act,
-                                sc.tracker.advisory_interval_s)
-                pending.update({f"if_followed_{k}": v for k, v in wi.items()})
-            if pending is not None:
-                pending.pop("_state", None)
-                advice.append(pending)
-            a, band, state = tr.advise()
-            pending = {"time": data.time[i], "advised_speed_fraction_critical": a.speed_fraction_critical,
-                       "advised_speed_rpm": a.speed_rpm, "band_low_fraction_critical": band[0],
-                       "band_high_fraction_critical": band[1], "binding": a.binding, "reason": a.reason,
-                       "net_power_at_advice_W": a.point["net_power_W"], "cost_per_t_at_advice": a.point["cost_per_t"],
-                       **{f"tracked_{k}": v for k, v in state.items()}, "_state": state}
-            run_speeds = []
-    if pending is not None:
-        pending.pop("_state", None)
-        advice.append(pending)
+        if closed is not None:
+            advice.append(closed)
+    last = ses.close_advice()
+    if last is not None:
+        advice.append(last)
     if bar is not None:
         bar.close()
-    frame = pd.DataFrame(rows)
-    adv = pd.DataFrame(advice)
-    return frame, adv, data, tr
+    return pd.DataFrame(rows), pd.DataFrame(advice), data, tr
 
 
 # ------------------------------------------------------------------------------------------- the scenario kind
-def run_plant_tracking(sc, case, out, store):
+def run_plant_tracking(sc, case, out, store, progress: bool = False):
     """The ``plant_tracking`` kind for :func:`twin.runner.run`: replay, summary, report sections and series."""
     import time as _time
 
@@ -458,7 +511,7 @@ def run_plant_tracking(sc, case, out, store):
 
     t = load_table(sc.mill.table_path, case)
     t0 = _time.perf_counter()
-    frame, adv, data, tr = replay(sc, case, t)
+    frame, adv, data, tr = replay(sc, case, t, progress=progress)
     wall = _time.perf_counter() - t0
     if frame.empty or "hardness" not in frame:
         raise InputError("historian.file", str(sc.historian.path), "no interval could be tracked (no speed and feed "
@@ -509,8 +562,6 @@ def run_plant_tracking(sc, case, out, store):
     frame = frame.copy()
     frame["time"] = [x.isoformat() for x in frame["time"]]
     adv = adv.copy()
-    if len(adv):
-        adv["time"] = [x.isoformat() for x in adv["time"]]
     imgs = _plots(frame, adv, tr, out, unit, sc)
     qrows = [(f"{sig}: {kind}", v) for sig, c in quality["by_tag"].items() for kind, v in c.items() if v]
     qrows += [(f"rows: {k}", v) for k, v in quality["rows"].items()]
