@@ -229,6 +229,51 @@ def _run(args) -> int:
     return 0
 
 
+def _opcua_play(args) -> int:
+    import asyncio
+
+    import pandas as pd
+
+    from millbase.errors import InputError
+    from twin.historian import parse_times, read_export
+    from twin.opcua_replay import play, plant_server
+    from twin.scenario import Scenario
+
+    sc = Scenario.from_toml(args.scenario)
+    if sc.kind != "plant_tracking" or sc.service is None:
+        raise InputError("scenario", args.scenario, "needs a plant_tracking scenario with a [service] table")
+    if not 0 <= args.pace <= 3600:
+        raise InputError("--pace", args.pace, "must be in [0, 3600] s")
+    df = read_export(sc.historian)
+    t, _ = parse_times(df[sc.historian.time_column])
+    ok = ~t.isna()
+    df = df[ok].assign(_t=t[ok]).sort_values("_t", kind="stable").drop_duplicates("_t")
+    sigs = list(sc.service.nodes)
+    cols = {s: pd.to_numeric(df[sc.historian.tags[s].column], errors="coerce").to_numpy(float) for s in sigs}
+    times = [x.to_pydatetime() for x in df["_t"]]
+
+    async def main():
+        server, nodes, ids = await plant_server(sc.service.endpoint, sigs, initial=(times[0], {s: c[0] for s, c in cols.items()}))
+        print(f"plant server at {sc.service.endpoint}: {', '.join(f'{s} {i}' for s, i in ids.items())}; "
+              f"{len(times)} rows, one every {args.pace:g} s", flush=True)
+        try:
+            await play(nodes, times[1:], {s: c[1:] for s, c in cols.items()}, pace_s=args.pace)
+        finally:
+            await server.stop()
+
+    try:
+        asyncio.run(main())
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+def _serve(args) -> int:
+    from twin.service import main as serve_main
+
+    return serve_main(args.scenario, _parse_set(args.set))
+
+
 _OVERWRITE_HELP = ("replace an existing result whole (default: refuse it); the new result is written beside it "
                    "and renamed into place only when complete, so a failed run leaves the old one intact")
 
@@ -251,6 +296,19 @@ def build_parser() -> argparse.ArgumentParser:
     rs.add_argument("--overwrite", action="store_true", help=_OVERWRITE_HELP)
     rs.add_argument("--quiet", action="store_true", help="no progress (stages on stdout, the closed loop's bar on stderr)")
     rs.set_defaults(func=_run)
+    sv = sub.add_parser("serve", help="the live advisory service over OPC UA (plant_tracking scenarios with [service])",
+                        formatter_class=ex, epilog="example:\n  milltwin serve site/mill1_tracking.toml\n  (SIGTERM or Ctrl-C "
+                                                   "stops it; its state is saved every interval and resumed on restart)")
+    sv.add_argument("scenario", nargs="+", help="plant_tracking scenario file(s) with a [service] table; one process "
+                                                "tracks them all")
+    sv.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario value (repeatable)")
+    sv.set_defaults(func=_serve)
+    op = sub.add_parser("opcua-play", help="play a plant_tracking scenario's historian export through a local OPC UA "
+                                           "server (the plant side, to try milltwin serve)", formatter_class=ex,
+                        epilog="example:\n  milltwin opcua-play scenarios/mshts_5500x6500_plant_tracking.toml --pace 0.05")
+    op.add_argument("scenario", help="plant_tracking scenario whose [historian] and [service] name the export and endpoint")
+    op.add_argument("--pace", type=float, default=1.0, help="seconds of wall time between rows (default 1)")
+    op.set_defaults(func=_opcua_play)
     dem = sub.add_parser("dem", help="the DEM wear engine")
     dsub = dem.add_subparsers(dest="dem_command", required=True, parser_class=_Parser)
     run = dsub.add_parser("run", help="run one DEM case and write DIR/result.json", formatter_class=ex,

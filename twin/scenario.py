@@ -29,8 +29,8 @@ _TABLES = {
     "drive_transient": {"mill", "drive", "transient", "horizon", "store", "outputs"},
     "maintenance_planning": {"mill", "liner", "ore", "operation", "economics", "operating_history", "horizon",
                              "store", "outputs"},
-    "plant_tracking": {"mill", "liner", "ore", "operation", "economics", "drive", "historian", "tracker", "store",
-                       "outputs"},
+    "plant_tracking": {"mill", "liner", "ore", "operation", "economics", "drive", "historian", "tracker", "service",
+                       "store", "outputs"},
 }
 _TOP_KEYS = {"kind", "name", "description", "source", "start"}
 
@@ -209,6 +209,7 @@ class Scenario:
     transient: TransientSpec | None = None
     historian: "object" = None                 # plant tracking: twin.historian.HistorianSpec
     tracker: "object" = None                   # plant tracking: twin.tracking.TrackerSpec
+    service: "object" = None                   # plant tracking, live: twin.service.ServiceSpec (milltwin serve)
     store_path: Path | None = None
     outputs_parquet: bool = False
     report_template: Path | None = None        # a site's jinja2 template for report.html (twin/templates)
@@ -286,6 +287,10 @@ class Scenario:
 
             kw["historian"] = parse_historian(top.sub("historian"), resolve)
             kw["tracker"] = tracker_spec(top.sub("tracker", {}))
+            if top.has("service"):
+                from .service import parse_service
+
+                kw["service"] = parse_service(top.sub("service"), resolve, kw["historian"].tags)
         if kind == "closed_loop":
             kw["controller"] = _controller(top.sub("controller", {}))
             kw["disturbances"] = _disturbances(top.sub("disturbances", {}), kw["horizon"].duration_s)

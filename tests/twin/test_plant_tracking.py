@@ -104,6 +104,27 @@ def test_irregular_samples_are_averaged_onto_the_interval():
         assert d.time[0] == pd.Timestamp("2027-03-01T00:01:00Z")
 
 
+def test_a_parquet_export_reads_as_its_csv(tmp_path):
+    """The same rows as Parquet, times as a zone-aware datetime column, give the same intervals; a Parquet
+    time column without a zone is refused."""
+    from twin.historian import clean, read_export
+
+    df = _export(tmp_path, n=400)
+    df.loc[50:55, "power"] = np.nan
+    a = _clean(tmp_path, df)
+    pq = df.assign(time=pd.to_datetime(df["time"]).dt.tz_convert("+08:00"))
+    p = tmp_path / "export.parquet"
+    pq.to_parquet(p, index=False)
+    spec = _spec(p)
+    b = clean(spec, read_export(spec), 60.0, 1.9182)
+    assert (a.time == b.time).all() and a.counts == b.counts
+    for s in a.values:
+        assert np.array_equal(a.values[s], b.values[s], equal_nan=True)
+    pq.assign(time=pq["time"].dt.tz_localize(None)).to_parquet(p, index=False)
+    with pytest.raises(InputError, match="time zone"):
+        clean(spec, read_export(spec), 60.0, 1.9182)
+
+
 def test_times_need_a_zone_and_a_column_with_no_usable_rows_is_refused(tmp_path):
     df = _export(tmp_path, n=50)
     naive = df.assign(time=[t[:-6] for t in df["time"]])
