@@ -37,7 +37,7 @@ def main() -> int:
     rows = []
     for h in SIZES_M:
         t0 = time.perf_counter()
-        sec, segs = liner_section(case, lifter=0, h_m=h)
+        sec, segs = liner_section(case, lifter=0, h_m=h, pitches=1)     # the one-pitch section it was measured on
         region = case.profile.region[segs]
         # the grinding zone's load: pressure on the leading face and on the shell ahead of the lifter (the shell
         # segments after the leading face, counter-clockwise), friction along them

@@ -503,7 +503,11 @@ def seed000_rows() -> list[Row]:
                         "as the seed" if ok else "differs", "each peak within 15° (the seed reads \"near\"; our angle "
                         "placed by the toe, 2° steps), B above A", verdict(ok),
                         f"benchmarks/seed000_stress.md ({d['date']}): the DEM's loads on lifter 0's pitch every 2° for one "
-                        f"revolution, plane-strain FEM ({d['elements']} quadratic triangles of {1e3 * d['mesh_size_m']:.0f} mm, "
+                        f"revolution, plane-strain FEM of {d.get('pitches', 1)} lifter pitch(es), the middle one read"
+                        + (" (its neighbours loaded by the same loads a pitch of rotation apart, so its cuts are "
+                           "restrained: with one pitch the free cut put peak A at the section's edge, 0.52 against "
+                           "0.44 MPa)" if d.get("pitches", 1) > 1 else "")
+                        + f" ({d['elements']} quadratic triangles, {1e3 * d['mesh_size_m']:.0f} mm on the middle pitch, "
                         "steel, back face fixed"
                         + (f", von Mises averaged over a {1e3 * d['average_radius_m']:.0f} mm disc" if d.get("average_radius_m")
                            else "") + "); the two largest von Mises peaks at least 15° apart; the case's liner "

@@ -234,6 +234,7 @@ class StressSettings:
     basquin_exponent: float | None = None
     mesh_size_m: float | None = None
     average_radius_m: float | None = None      # peak stresses averaged over this disc (default lifter height / 10)
+    pitches: int = 3                           # lifter pitches in the FE section; stresses read on the middle one
 
 
 @dataclass
@@ -663,7 +664,9 @@ class MillCase:
                                          allowed="must be in (-1, 0) (Basquin's b)"),
                 mesh_size_m=sst.get("mesh_size_m", "float", None, check=lambda v: v > 0, allowed="must be > 0 [m]"),
                 average_radius_m=sst.get("average_radius_m", "float", None, check=lambda v: v > 0,
-                                         allowed="must be > 0 [m]"))
+                                         allowed="must be > 0 [m]"),
+                pitches=sst.get("pitches", "int", 3, check=lambda v: v in (1, 3, 5),
+                                allowed="must be 1, 3 or 5 (the pitch read and its neighbours either side)"))
             if (stress.fatigue_strength_Pa is None) != (stress.basquin_exponent is None):
                 raise InputError("stress.basquin_exponent", stress.basquin_exponent,
                                  "give both fatigue_strength_Pa and basquin_exponent, or neither")

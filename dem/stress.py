@@ -6,9 +6,12 @@ characteristic points, rainflow cycles and fatigue damage.
   (pushing into the liner) and the tangential impulse (along the segment) of every contact
   (``Simulation(record_loads=True)``); read every ``every_deg`` of drum rotation, they give each segment's
   mean force over that interval, a time series through the revolution in the rotating (drum) frame.
-- **FEM** (:class:`PlaneStrainSection`): one lifter pitch of the liner, its worn or new surface from the
-  case's polyline, down to the backing radius (the shell plate's back face, bonded: fixed), its two radial
-  cuts free. Meshed with gmsh (its Python API: a well-kept mesher that meshes any polygon), solved with
+- **FEM** (:class:`PlaneStrainSection`): ``[stress] pitches`` lifter pitches of the liner (default 3: the
+  pitch read and one neighbour either side, each loaded by its own DEM segments), the worn or new surface
+  from the case's polyline, down to the backing radius (the shell plate's back face, bonded: fixed), the
+  outer radial cuts free. Stresses are read on the middle pitch only: its cut faces then carry the
+  neighbouring steel's restraint instead of a free edge (with one pitch the free cut put a stress peak at
+  the section's edge, benchmarks/seed000_stress.md). Meshed with gmsh (its Python API: a well-kept mesher that meshes any polygon), solved with
   scikit-fem (quadratic triangles, linear elasticity, plane strain, the liner material's E and nu). The
   loads act as tractions on the DEM segments' surfaces (force / (segment length x slice length)).
   Being linear, the model is solved once per unit load of each segment (superposition): a revolution's
@@ -31,10 +34,11 @@ from millbase.errors import InputError
 
 
 # ------------------------------------------------------------------------------------------- meshing
-def mesh_outline(curves: list, h_m: float):
+def mesh_outline(curves: list, h_m: float, size=None):
     """Triangulate a closed outline with gmsh. ``curves``: [(tag, [(x, y), ...]), ...] in order around
-    the domain, each a polyline whose last point is the next one's first. Returns (points (N, 2),
-    triangles (M, 3), {tag: [(node a, node b), ...] boundary edges of that tag's curves})."""
+    the domain, each a polyline whose last point is the next one's first; ``size(x, y) -> h`` a mesh size
+    field (default h_m everywhere). Returns (points (N, 2), triangles (M, 3), {tag: [(node a, node b), ...]
+    boundary edges of that tag's curves})."""
     import gmsh
 
     gmsh.initialize(interruptible=False)
@@ -60,6 +64,10 @@ def mesh_outline(curves: list, h_m: float):
         loop = geo.addCurveLoop(lines)
         geo.addPlaneSurface([loop])
         geo.synchronize()
+        if size is not None:
+            gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
+            gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+            gmsh.model.mesh.setSizeCallback(lambda dim, tag, x, y, z, lc: float(size(x, y)))
         gmsh.model.mesh.generate(2)
         node_tags, coords, _ = gmsh.model.mesh.getNodes()
         index = {int(t): i for i, t in enumerate(node_tags)}
@@ -98,7 +106,8 @@ class PlaneStrainSection:
 
     def __post_init__(self):
         from scipy.sparse.linalg import splu
-        from skfem import Basis, ElementTriP2, ElementVector, FacetBasis, LinearForm, MeshTri, asm
+        from skfem import (Basis, BilinearForm, ElementTriP0, ElementTriP2, ElementVector, FacetBasis, LinearForm,
+                           MeshTri, asm)
         from skfem.helpers import dot
         from skfem.models.elasticity import lame_parameters, linear_elasticity
 
@@ -125,7 +134,7 @@ class PlaneStrainSection:
         free = np.setdiff1d(np.arange(ib.N), D)
         lu = splu(K[free][:, free].tocsc())
         names = list(self.loads)
-        U = np.zeros((len(names), ib.N))
+        F = np.zeros((ib.N, len(names)))
         for j, name in enumerate(names):
             tag, kind = self.loads[name]
             fb = FacetBasis(m, e, facets=self.facets[tag])
@@ -139,21 +148,22 @@ class PlaneStrainSection:
             else:
                 tx, ty = kind
                 form = LinearForm(lambda v, w, tx=tx, ty=ty: tx * v[0] + ty * v[1])
-            f = asm(form, fb)
-            U[j, free] = lu.solve(f[free])
+            F[:, j] = asm(form, fb)
+        U = np.zeros((ib.N, len(names)))
+        if names:
+            U[free] = lu.solve(np.ascontiguousarray(F[free]))   # every unit load in one solve
         self.load_names = names
-        self.unit_stress = np.stack([self._element_stress(u) for u in U]) if len(U) else np.zeros((0, 4, m.t.shape[1]))
-
-    def _element_stress(self, u: np.ndarray) -> np.ndarray:
-        g = self.basis.interpolate(u).grad                  # (2, 2, elements, quadrature points)
-        exx, eyy = g[0, 0].mean(axis=1), g[1, 1].mean(axis=1)
-        exy = 0.5 * (g[0, 1] + g[1, 0]).mean(axis=1)
+        # element-mean strains as one sparse operator on the displacement dofs: (1 / A_e) int_e eps(u) dx,
+        # assembled against the piecewise-constant basis on the same quadrature (the mean over the element)
+        p0 = Basis(m, ElementTriP0(), quadrature=(ib.X, ib.W))
+        area = np.asarray(asm(BilinearForm(lambda u, v, w: u * v), p0, p0).diagonal()).ravel()
+        ops = [asm(BilinearForm(f), ib, p0) for f in (lambda u, v, w: u.grad[0][0] * v,
+                                                       lambda u, v, w: u.grad[1][1] * v,
+                                                       lambda u, v, w: 0.5 * (u.grad[0][1] + u.grad[1][0]) * v)]
+        exx, eyy, exy = (np.asarray(op @ U).T / area[None, :] for op in ops)     # (loads, elements)
         tr = exx + eyy
-        sxx = self.lam * tr + 2 * self.mu * exx
-        syy = self.lam * tr + 2 * self.mu * eyy
-        sxy = 2 * self.mu * exy
-        szz = self.lam * tr                                  # plane strain: nu (sxx + syy)
-        return np.stack([sxx, syy, sxy, szz])
+        self.unit_stress = np.stack([self.lam * tr + 2 * self.mu * exx, self.lam * tr + 2 * self.mu * eyy,
+                                     2 * self.mu * exy, self.lam * tr], axis=1)   # plane strain: szz = nu (sxx + syy)
 
     def stress(self, factors) -> np.ndarray:
         """(..., 4, elements) stresses for load factors (..., loads) [Pa per unit load]."""
@@ -213,23 +223,29 @@ def stress_settings(case):
 
 
 def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, h_m: float | None = None,
-                  profile=None):
+                  profile=None, pitches: int | None = None):
     """The plane-strain model of one lifter pitch of the case's liner (``profile``: a worn one; default
     the case's): the surface between the angles half a pitch either side of lifter ``lifter``'s centre,
     the backing arc (fixed), the radial cuts (free), the liner steel's E and nu of ``[stress]`` (the DEM's
     may be softened). Triangles of ``h_m``, else ``[stress] mesh_size_m``, else the shortest liner segment,
     a quarter of the plate and a quarter of the averaging radius, whichever is smallest (the averaged peak
     then within 1 %, benchmarks/stress_convergence.md). Loads: "N<k>" and "T<k>", unit normal and
-    tangential tractions on the part of DEM segment k inside the section. Returns (section, segment indices)."""
+    tangential tractions on the part of DEM segment k inside the section. ``pitches`` (default ``[stress]
+    pitches``, 3): the section spans that many pitches centred on the lifter; ``section.core`` marks the
+    elements of the middle pitch, where stresses are read. Returns (section, segment indices)."""
     from .campaign import default_backing_radius_m
 
     prof = profile if profile is not None else case.profile
     if case.lifters is None or case.lifters.count == 0:
         raise InputError("liner.lifters", None, "the stress model takes one lifter pitch: the case needs lifters")
     n = case.lifters.count
+    st = stress_settings(case)
+    npit = int(st.pitches if pitches is None else pitches)
+    if npit not in (1, 3, 5) or npit > n:
+        raise InputError("stress.pitches", npit, f"must be 1, 3 or 5 and at most the lifter count ({n})")
     Rb = backing_radius_m if backing_radius_m is not None else default_backing_radius_m(case)
     centre = math.radians(case.lifters.first_angle_deg) + 2 * math.pi * lifter / n
-    lo, hi = centre - math.pi / n, centre + math.pi / n
+    lo, hi = centre - npit * math.pi / n, centre + npit * math.pi / n
     a = prof.nodes_m
     m = len(a)
     wrap = lambda x: (x + math.pi) % (2 * math.pi) - math.pi                 # noqa: E731
@@ -264,7 +280,6 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
     pts.append(crossing(a[(j - 1) % m], a[j], hi))
     segs = segs[:len(pts) - 1]
     seg_len = np.linalg.norm(np.diff(np.array(pts), axis=0), axis=1)
-    st = stress_settings(case)
     h = h_m if h_m is not None else st.mesh_size_m
     if h is None:
         h = float(min(seg_len[seg_len > 1e-9].min(), 0.25 * (Rb - prof.max_radius_m()),
@@ -273,7 +288,7 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
         raise InputError("liner.backing_radius_m", Rb, "must lie beyond the liner surface")
     # outline: the surface from the lower cut to the upper one, the upper cut, the backing arc back, the
     # lower cut (gmsh meshes a loop of either orientation)
-    narc = max(8, int(math.ceil(Rb * (hi - lo) / h)))
+    narc = max(8, int(math.ceil(Rb * (hi - lo) / h)))     # gmsh refines the arc's lines to the size field
     arc = [(Rb * math.cos(t), Rb * math.sin(t)) for t in np.linspace(hi, lo, narc + 1)]
     curves = []
     for k in range(len(pts) - 1):
@@ -281,7 +296,16 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
     curves.append(("side_hi", [tuple(pts[-1]), arc[0]]))
     curves.append(("back", arc))
     curves.append(("side_lo", [arc[-1], tuple(pts[0])]))
-    points, tri, edges = mesh_outline(curves, h)
+    size = None
+    if npit > 1:      # the neighbours only restrain and load the middle pitch: triangles growing to 4 h there,
+        # h within the middle pitch and an averaging radius (3 h) beyond its cuts
+        half, margin = math.pi / n, 3.0 * h
+
+        def size(x, y):
+            r = math.hypot(x, y)
+            d = abs(wrap(math.atan2(y, x) - centre)) - half
+            return h if d * r <= margin else min(4.0 * h, h + 0.5 * (d * r - margin))
+    points, tri, edges = mesh_outline(curves, h, size)
     surf = {f"S{s}": edges[f"S{s}"] for s in segs}
     loads = {}
     for s in segs:
@@ -293,6 +317,10 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
     sec.segment_ids = np.array(segs)
     sec.segment_length_in = seg_len
     sec.centre_angle_rad = centre
+    sec.pitches = npit
+    rel_c = np.arctan2(sec.centroids[:, 1], sec.centroids[:, 0]) - centre
+    rel_c = (rel_c + math.pi) % (2 * math.pi) - math.pi
+    sec.core = np.abs(rel_c) <= math.pi / n + 1e-12            # the middle pitch's elements
     sec.h_m = h
     return sec, np.array(segs)
 
@@ -327,6 +355,44 @@ def record_section_loads(sim, segments, revolutions: float = 1.0, every_deg: flo
             "shear_power_W": np.array(W), "interval_s": steps * sim.dt}
 
 
+def neighbour_loads(loads: dict, recorded, window, segments_per_pitch: int, n_segments: int, pitch_rad: float,
+                    direction: float = 1.0) -> dict:
+    """Loads on the segments ``window`` of a many-pitch section from those recorded on one pitch's segments
+    ``recorded``, by the liner's rotational periodicity in steady state: the segment one pitch ahead in the
+    direction of rotation (``direction`` the sign of the drum speed) carries at drum angle theta what its
+    counterpart carried at theta + pitch. The recorded revolution is read as periodic and interpolated
+    linearly in the drum angle (the pitch need not be a whole number of recording steps)."""
+    rec = {int(r): k for k, r in enumerate(np.asarray(recorded))}
+    th = np.asarray(loads["angle_rad"], float)
+    th0 = th[0]
+    per = 2 * math.pi
+    x = (th - th0) % per
+    order = np.argsort(x)
+    xs = x[order]
+
+    def at(series, shift):
+        y = series[order]
+        q = (th - th0 + shift) % per
+        return np.interp(q, np.concatenate([xs, [xs[0] + per]]), np.concatenate([y, [y[0]]]))
+
+    out = {"angle_rad": th, "interval_s": loads["interval_s"]}
+    keys = [k for k in ("normal_N", "tangential_N", "shear_power_W") if k in loads]
+    cols = {k: [] for k in keys}
+    for s_ in np.asarray(window):
+        for p in (0, 1, -1, 2, -2):
+            r = (int(s_) - p * segments_per_pitch) % n_segments
+            if r in rec:
+                break
+        else:
+            raise InputError("stress.pitches", int(s_), "a segment of the section has no counterpart on the recorded pitch")
+        k = rec[r]
+        for key in keys:
+            cols[key].append(loads[key][:, k] if p == 0 else at(loads[key][:, k], direction * p * pitch_rad))
+    for key in keys:
+        out[key] = np.column_stack(cols[key])
+    return out
+
+
 def basquin_cycles_to_failure(stress_amplitude_Pa, fatigue_strength_Pa: float, exponent: float):
     """Cycles to failure of a stress amplitude S on Basquin's S-N curve S = S_f (2 N)^b (b < 0)."""
     S = np.asarray(stress_amplitude_Pa, float)
@@ -357,6 +423,9 @@ def stress_history(section: PlaneStrainSection, loads: dict, slice_length_m: flo
     vm = von_mises(st)
     if average_radius_m is not None:
         vm = (disc_average_matrix(section, average_radius_m) @ vm.T).T
+    core = getattr(section, "core", None)
+    if core is not None:                                  # read on the middle pitch only
+        vm = np.where(core[None, :], vm, 0.0)
     vmax = vm.max(axis=1)
     where = vm.argmax(axis=1)
     # the liner's position in the mill: the lifter centre's lab angle from the bottom, growing with rotation

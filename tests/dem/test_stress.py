@@ -113,11 +113,15 @@ def test_a_liner_sections_stress_through_a_revolution(builders, tmp_path):
 
     case = MillCase.from_dict(builders.case_dict())
     sec, segs = liner_section(case, lifter=0)
-    # the section spans one lifter pitch of the surface: its segments' lengths add up to the polyline's
-    # length over 60° of the drum (6 lifters), and every load has a finite unit solution
+    # the section spans three lifter pitches of the surface (the default: the one read and its neighbours):
+    # its segments' lengths add up to the polyline's length over 180° of the drum (6 lifters), the middle
+    # pitch holds a third of the section's area, and every load has a finite unit solution
     a, b, _, length = case.profile.segments()
-    assert np.isfinite(sec.unit_stress).all() and len(segs) >= 5
-    assert sec.segment_length_in.sum() == pytest.approx(length.sum() / 6, rel=0.02)
+    assert np.isfinite(sec.unit_stress).all() and len(segs) >= 15
+    assert sec.segment_length_in.sum() == pytest.approx(3 * length.sum() / 6, rel=0.02)
+    assert sec.areas[sec.core].sum() == pytest.approx(sec.areas.sum() / 3, rel=0.03)
+    one, _ = liner_section(case, lifter=0, pitches=1)
+    assert one.segment_length_in.sum() == pytest.approx(length.sum() / 6, rel=0.02) and one.core.all()
     sim = Simulation(case, record_loads=True)
     sim.run(int(0.2 / sim.dt), 0.0)
     sim.run(int(0.5 * 2 * math.pi / case.speed_rad_s / sim.dt), case.speed_rad_s)
@@ -131,6 +135,7 @@ def test_a_liner_sections_stress_through_a_revolution(builders, tmp_path):
     top = (pos > 135) & (pos < 225)
     assert h["max_von_mises_Pa"][top].max() < 0.1 * h["max_von_mises_Pa"].max()
     assert len(h["peaks"]) == 2 and h["damage_per_revolution"] > 0.0
+    assert all(sec.core[p["element"]] for p in h["peaks"])          # read on the middle pitch
     write_section_vtu(tmp_path / "s.vtu", sec, h["stress"][h["peaks"][0]["instant"]])
     import meshio
 
@@ -208,3 +213,25 @@ def test_a_wear_campaign_with_a_stress_model_reports_peak_stress_per_step(tmp_pa
     # seed 000's bidirectional coupling: each step's worn profile re-meshed and its stress recomputed
     assert list(table["step"]) == [0, 1]
     assert np.all(table["peak_von_mises_Pa"] > 0) and np.all(table["fatigue_damage_per_revolution"] > 0)
+
+
+def test_neighbour_loads_shift_the_recorded_pitch_by_one_pitch_of_rotation():
+    """A pitch one ahead in the direction of rotation carries at drum angle theta what the recorded pitch
+    carried at theta + pitch (steady state); the recorded revolution read as periodic and interpolated
+    linearly: a load linear in cos/sin of the angle is reproduced to the interpolation's error."""
+    from dem.stress import neighbour_loads
+
+    th = np.radians(np.arange(0.0, 360.0, 2.0)) + 0.3
+    f = lambda t: 10.0 + np.cos(t) + 0.5 * np.sin(2 * t)                       # noqa: E731
+    rec = np.array([30, 31, 0, 1, 2])                     # a pitch of 4 segments (n_segments 32), wrapping
+    loads = {"angle_rad": th, "interval_s": 0.1, "normal_N": np.column_stack([f(th) + k for k in range(5)]),
+             "tangential_N": np.zeros((len(th), 5))}
+    pitch = 2 * math.pi / 8
+    out = neighbour_loads(loads, rec, [26, 27, 30, 2, 5, 6], 4, 32, pitch)
+    N = out["normal_N"]
+    assert np.array_equal(N[:, 2], loads["normal_N"][:, 0]) and np.array_equal(N[:, 3], loads["normal_N"][:, 4])
+    # 5 = 1 + 4: one pitch ahead of recorded segment 1 (column 3); 6 = 2 + 4 (column 4); 26, 27 = 30, 31 - 4
+    for col, k, p in ((4, 3, 1), (5, 4, 1), (0, 0, -1), (1, 1, -1)):
+        assert np.max(np.abs(N[:, col] - (f(th + p * pitch) + k))) < 2e-3      # 2° linear interpolation of cos
+    back = neighbour_loads(loads, rec, [5], 4, 32, pitch, direction=-1.0)["normal_N"][:, 0]
+    assert np.max(np.abs(back - (f(th - pitch) + 3))) < 2e-3                     # turning the other way
