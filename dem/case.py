@@ -235,6 +235,9 @@ class StressSettings:
     mesh_size_m: float | None = None
     average_radius_m: float | None = None      # peak stresses averaged over this disc (default lifter height / 10)
     pitches: int = 3                           # lifter pitches in the FE section; stresses read on the middle one
+    support: str = "back_face"                 # "back_face": the plate's back fixed (seated) | "bolts": held at its bolts only
+    bolt_offsets_deg: tuple = (-2.0, 2.0)      # bolts: angles of the bolts from each lifter's centre [deg]
+    bolt_width_m: float = 0.03                 # bolts: width of the back face each bolt holds [m]
 
 
 @dataclass
@@ -666,7 +669,15 @@ class MillCase:
                 average_radius_m=sst.get("average_radius_m", "float", None, check=lambda v: v > 0,
                                          allowed="must be > 0 [m]"),
                 pitches=sst.get("pitches", "int", 3, check=lambda v: v in (1, 3, 5),
-                                allowed="must be 1, 3 or 5 (the pitch read and its neighbours either side)"))
+                                allowed="must be 1, 3 or 5 (the pitch read and its neighbours either side)"),
+                support=sst.get("support", "str", "back_face", check=lambda v: v in ("back_face", "bolts"),
+                                allowed='must be "back_face" (the plate seated on the shell) or "bolts" (held at its bolts)'),
+                bolt_offsets_deg=tuple(float(v) for v in sst.get(
+                    "bolt_offsets_deg", "list", [-2.0, 2.0],
+                    check=lambda v: len(v) >= 1 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                        and -90 < x < 90 for x in v),
+                    allowed="a list of angles in (-90, 90) deg from the lifter's centre")),
+                bolt_width_m=sst.get("bolt_width_m", "float", 0.03, check=lambda v: v > 0, allowed="must be > 0 [m]"))
             if (stress.fatigue_strength_Pa is None) != (stress.basquin_exponent is None):
                 raise InputError("stress.basquin_exponent", stress.basquin_exponent,
                                  "give both fatigue_strength_Pa and basquin_exponent, or neither")

@@ -289,13 +289,37 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
     # outline: the surface from the lower cut to the upper one, the upper cut, the backing arc back, the
     # lower cut (gmsh meshes a loop of either orientation)
     narc = max(8, int(math.ceil(Rb * (hi - lo) / h)))     # gmsh refines the arc's lines to the size field
-    arc = [(Rb * math.cos(t), Rb * math.sin(t)) for t in np.linspace(hi, lo, narc + 1)]
     curves = []
     for k in range(len(pts) - 1):
         curves.append((f"S{segs[k]}", [tuple(pts[k]), tuple(pts[k + 1])]))
-    curves.append(("side_hi", [tuple(pts[-1]), arc[0]]))
-    curves.append(("back", arc))
-    curves.append(("side_lo", [arc[-1], tuple(pts[0])]))
+    arc_t = np.linspace(hi, lo, narc + 1)
+    pieces = [("back", arc_t)]
+    if st.support == "bolts":
+        # the back arc cut at each bolt's patch (every pitch of the section), the patches fixed, the rest free
+        half = 0.5 * st.bolt_width_m / Rb
+        cuts = []
+        for p_ in range(-(npit // 2), npit // 2 + 1):
+            for off in st.bolt_offsets_deg:
+                c = centre + 2 * math.pi * p_ / n + math.radians(off)
+                if lo < c - half and c + half < hi:
+                    cuts.append((c - half, c + half))
+        if not cuts:
+            raise InputError("stress.bolt_offsets_deg", list(st.bolt_offsets_deg), "puts no bolt inside the section")
+        cuts.sort(reverse=True)                              # the arc runs from hi down to lo
+        pieces, t_prev = [], hi
+        for a_, b_ in cuts:
+            if b_ > t_prev:
+                raise InputError("stress.bolt_width_m", st.bolt_width_m, "makes neighbouring bolts overlap")
+            pieces.append(("back", np.linspace(t_prev, b_, max(2, int(math.ceil(Rb * (t_prev - b_) / h)) + 1))))
+            pieces.append(("bolt", np.linspace(b_, a_, max(2, int(math.ceil(Rb * (b_ - a_) / h)) + 1))))
+            t_prev = a_
+        pieces.append(("back", np.linspace(t_prev, lo, max(2, int(math.ceil(Rb * (t_prev - lo) / h)) + 1))))
+    arc0 = (Rb * math.cos(hi), Rb * math.sin(hi))
+    arc1 = (Rb * math.cos(lo), Rb * math.sin(lo))
+    curves.append(("side_hi", [tuple(pts[-1]), arc0]))
+    for tag, ts in pieces:
+        curves.append((tag, [(Rb * math.cos(t), Rb * math.sin(t)) for t in ts]))
+    curves.append(("side_lo", [arc1, tuple(pts[0])]))
     size = None
     if npit > 1:      # the neighbours only restrain and load the middle pitch: triangles growing to 4 h there,
         # h within the middle pitch and an averaging radius (3 h) beyond its cuts
@@ -311,9 +335,12 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
     for s in segs:
         loads[f"N{s}"] = (f"S{s}", "normal")
         loads[f"T{s}"] = (f"S{s}", "tangential")
-    sec = PlaneStrainSection(points, tri, {**surf, "back": edges["back"], "side_lo": edges["side_lo"],
-                                           "side_hi": edges["side_hi"]},
-                             st.youngs_modulus_Pa, st.poisson_ratio, {"back": "fixed"}, loads)
+    bounds = {**surf, "side_lo": edges["side_lo"], "side_hi": edges["side_hi"]}
+    for tag in ("back", "bolt"):
+        if tag in edges:
+            bounds[tag] = edges[tag]
+    supports = {"bolt": "fixed"} if st.support == "bolts" else {"back": "fixed"}
+    sec = PlaneStrainSection(points, tri, bounds, st.youngs_modulus_Pa, st.poisson_ratio, supports, loads)
     sec.segment_ids = np.array(segs)
     sec.segment_length_in = seg_len
     sec.centre_angle_rad = centre

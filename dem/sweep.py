@@ -46,6 +46,28 @@ def _engine_version() -> str:
         return "unknown"
 
 
+def read_campaign_stress(campaign_dir) -> list:
+    """A stress campaign's peak liner stress by liner state (``campaign.csv``'s ``peak_von_mises_Pa`` and,
+    when the case gives an S-N curve, ``fatigue_damage_per_revolution``; :func:`dem.campaign.wear_campaign`
+    with a ``[stress]`` table), as :data:`CAMPAIGN_STRESS` rows; [] for a campaign without stresses."""
+    from millbase.inputs import read_csv
+
+    f = Path(campaign_dir) / "campaign.csv"
+    if not f.is_file():
+        return []
+    table = read_csv(f, "liner.campaign")
+    if "peak_von_mises_Pa" not in table.columns:
+        return []
+    rows = []
+    for _, r in table.sort_values("worn_fraction").iterrows():
+        row = {"liner_state": round(float(r["worn_fraction"]), 4), "peak_von_mises_Pa": float(r["peak_von_mises_Pa"])}
+        for key in ("peak_position_deg", "fatigue_damage_per_revolution"):
+            if key in table.columns and np.isfinite(float(r[key])):
+                row[key] = float(r[key])
+        rows.append(row)
+    return rows
+
+
 def read_campaign_profiles(campaign_dir) -> dict:
     """Liner profiles of a wear campaign directory (``campaign.csv`` + ``profiles/profile_KK.csv``),
     keyed by their worn-volume fraction w (rounded to 1e-4)."""
@@ -171,6 +193,8 @@ class SweepSpec:
     source_path: str | None = None
     coarse_grain_ratio: float = 1.0
     charge_meta: dict = field(default_factory=dict)
+    campaign_stress: list = field(default_factory=list)   # the campaign's peak stress by state (not hashed)
+    engine: dict = field(default_factory=lambda: dict(BUILTIN_ENGINE))   # which code runs the points
 
     def __post_init__(self):
         if tuple(self.axes) != STANDARD_AXES:
@@ -251,6 +275,7 @@ class SweepSpec:
         d = {"name": self.name, "base": self.base_case.hash(), "slice": self.slice_length_m,
              "numerics": self.numerics, "blocks": self.blocks, "block_rev": self.block_revolutions,
              **({"coarse_grain_ratio": self.coarse_grain_ratio} if self.coarse_grain_ratio != 1.0 else {}),
+             **({"engine": self.engine["name"]} if self.engine["name"] != "builtin" else {}),
              "profiles": {str(k): np.round(p.nodes_m, 12).tolist() for k, p in sorted(self.profiles.items())}}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -313,6 +338,7 @@ class SweepFile:
     backing_radius_m: float | None
     coarse_grain_ratio: float
     charge_meta: dict = field(default_factory=dict)
+    engine: dict = field(default_factory=lambda: dict(BUILTIN_ENGINE))
 
     @property
     def campaign_needed(self) -> bool:
@@ -336,7 +362,8 @@ class SweepFile:
             axes["liner_state"] = sorted(self.profiles)
         spec = SweepSpec(self.name, self.base, axes, self.profiles, self.slice_length_m, self.numerics, self.blocks,
                          self.block_revolutions, self.holdout, self.method, self.backing_radius_m, str(self.path),
-                         self.coarse_grain_ratio, dict(self.charge_meta))
+                         self.coarse_grain_ratio, dict(self.charge_meta), read_campaign_stress(self.campaign_dir),
+                         dict(self.engine))
         spec.check_points()
         return spec
 
@@ -408,6 +435,7 @@ class SweepFile:
                 raise InputError("holdout.points", p, "each point is [speed_fraction_critical, filling_fraction, liner_state]")
         holdout = [tuple(map(float, p)) for p in holdout]
         ht.finish()
+        engine = parse_engine(top.sub("engine", {}), base)
         ct = top.sub("charge", {})
         charge_meta = {}
         q = ct.get("ore_in_bed_voids_kg_m3", "float", None, check=lambda v: 0 <= v <= 1e4,
@@ -432,7 +460,7 @@ class SweepFile:
             provisional.check_points([(campaign_plan["speed_fraction_critical"], campaign_plan["filling_fraction"], 0.0)],
                                      field="liner.campaign_speed_fraction_critical")
         return cls(path, name, base, axes, profiles, camp_dir, campaign_plan, slice_len, numerics, blocks,
-                   block_rev, holdout, method, backing, cg, charge_meta)
+                   block_rev, holdout, method, backing, cg, charge_meta, engine)
 
 
 def run_campaign(name, base: MillCase, out_dir, plan: dict, slice_length_m, numerics: dict, measure_revolutions,
@@ -485,9 +513,78 @@ def expected_outputs(case: MillCase) -> list[str]:
     return names
 
 
+BUILTIN_ENGINE = {"name": "builtin"}
+ENGINES = ("builtin", "liggghts")
+
+
+def parse_engine(t, base: MillCase) -> dict:
+    """``[engine]`` of a sweep file: ``name`` ("builtin", this engine; "liggghts": every point exported and run
+    by LIGGGHTS, :mod:`dem.liggghts`), ``command`` (the LIGGGHTS binary, default "liggghts") and ``mpirun_np``
+    (run under ``mpirun -np N``; ``mpirun`` names the launcher). Checked before any point runs."""
+    import shutil
+
+    name = t.get("name", "str", "builtin", check=lambda v: v in ENGINES, allowed=f"must be one of {list(ENGINES)}")
+    out = {"name": name}
+    if name == "liggghts":
+        cmd = t.get("command", "str", "liggghts")
+        if shutil.which(cmd) is None:
+            raise InputError("engine.command", cmd, "is not an executable on PATH (install LIGGGHTS, e.g. Debian's "
+                                                    "liggghts package, or give its path)")
+        out["command"] = cmd
+        np_ = t.get("mpirun_np", "int", None, check=lambda v: 1 <= v <= 100000, allowed="must be an integer >= 1")
+        if np_ is not None:
+            launcher = t.get("mpirun", "str", "mpirun")
+            if shutil.which(launcher) is None:
+                raise InputError("engine.mpirun", launcher, "is not an executable on PATH")
+            out["mpirun_np"], out["mpirun"] = int(np_), launcher
+        if base.contact_law != "hertz_mindlin":
+            raise InputError("engine.name", name, f'LIGGGHTS runs the "hertz_mindlin" law only; the case has '
+                                                  f'"{base.contact_law}"')
+    t.finish()
+    return out
+
+
+def evaluate_point_liggghts(spec: SweepSpec, point: tuple) -> dict:
+    """One point exported as a LIGGGHTS deck (:func:`dem.liggghts.export_case`), run by LIGGGHTS (serial, or
+    under ``mpirun -np N``) and read back: its net power and torque over ``blocks x block_revolutions`` of
+    measurement, with LIGGGHTS' own block standard error. The engine's wear models are not LIGGGHTS' (it
+    gives Finnie wear in its own units), so such a table carries power and torque only."""
+    import subprocess
+    import tempfile
+
+    from .liggghts import export_case, import_results
+
+    t0 = time.perf_counter()
+    case = spec.point_case(*point)
+    case = case.with_numerics(measure_revolutions=spec.blocks * spec.block_revolutions)
+    eng = spec.engine
+    with tempfile.TemporaryDirectory(prefix="milltwin_liggghts_") as tmp:
+        export_case(case, tmp)
+        cmd = [eng.get("command", "liggghts"), "-in", "in.milltwin", "-log", "log.liggghts", "-echo", "none"]
+        if "mpirun_np" in eng:
+            cmd = [eng["mpirun"], "-np", str(eng["mpirun_np"]), *cmd]
+        p = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
+        if p.returncode != 0:
+            from millbase.errors import SimulationError
+
+            tail = (p.stdout + p.stderr).strip().splitlines()[-3:]
+            raise SimulationError(f"LIGGGHTS failed at point {point} (exit {p.returncode}): {' | '.join(tail)}")
+        r = import_results(tmp)
+    scale = case.full_length_m / case.slice_length_m
+    P, se = r["net_power_W"] * scale, r["net_power_se_W"] * scale
+    w = case.speed_rad_s
+    values = {schema.NET_POWER: P, schema.TORQUE: P / w}
+    errors = {schema.NET_POWER: se, schema.TORQUE: se / w}
+    return {"point": list(point), "case_hash": case.hash(), "n_particles": r["n_particles"], "dt_s": r["dt_s"],
+            "wall_s": time.perf_counter() - t0, "values": values, "errors": errors, "engine": "liggghts"}
+
+
 def evaluate_point(spec: SweepSpec, point: tuple) -> dict:
-    """Run the DEM at one point: settle, spin up, then ``blocks`` measured blocks (one thread).
-    Returns {"point", "case_hash", "n_particles", "dt_s", "wall_s", "values", "errors"}."""
+    """Run the DEM at one point: settle, spin up, then ``blocks`` measured blocks (one thread), or hand the
+    point to LIGGGHTS (``[engine] name = "liggghts"``, :func:`evaluate_point_liggghts`).
+    Returns {"point", "case_hash", "n_particles", "dt_s", "wall_s", "values", "errors", "engine"}."""
+    if spec.engine.get("name", "builtin") == "liggghts":
+        return evaluate_point_liggghts(spec, point)
     from .simulation import Simulation, measure, simulate
 
     t0 = time.perf_counter()
@@ -502,7 +599,7 @@ def evaluate_point(spec: SweepSpec, point: tuple) -> dict:
     values = {k: float(np.mean(v)) for k, v in arr.items()}
     errors = {k: float(np.std(v, ddof=1) / math.sqrt(len(v))) for k, v in arr.items()}
     return {"point": list(point), "case_hash": case.hash(), "n_particles": sim.n, "dt_s": sim.dt,
-            "wall_s": time.perf_counter() - t0, "values": values, "errors": errors}
+            "wall_s": time.perf_counter() - t0, "values": values, "errors": errors, "engine": "builtin"}
 
 
 # ---------------------------------------------------------------------------------------- checkpoints
@@ -813,17 +910,25 @@ def table_from_records(spec: SweepSpec, records: dict, axes: dict | None = None,
             "seed": spec.base_case.numerics.seed if "seed" not in spec.numerics else spec.numerics["seed"],
             "points": len(grid), "point_wall_s_total": float(sum(r.get("wall_s", 0.0) for r in recs)),
             "n_particles": [int(r.get("n_particles", 0)) for r in recs],
+            "engines": [r.get("engine", "builtin") for r in recs],
             "date": time.strftime("%Y-%m-%d", time.gmtime())}
     if wall_s is not None:
         prov["build_wall_s"] = wall_s
     if len(spec.profiles) > 1 or any(w > 0 for w in spec.profiles):
         prov[CAMPAIGN_PROFILES] = campaign_profiles_record(spec.profiles)
+    if spec.campaign_stress:
+        prov[CAMPAIGN_STRESS] = list(spec.campaign_stress)
     return mill_table(axes, values, errors, spec.meta(), prov, spec.method)
 
 
 CAMPAIGN_PROFILES = "campaign_profiles"
 """Provenance key of a table's wear-campaign profiles (:func:`campaign_profiles_record`), which the twin
 follows instead of wearing the new profile again (``twin.profiles.profile_series``)."""
+
+CAMPAIGN_STRESS = "campaign_stress"
+"""Provenance key of a table's campaign liner stresses: rows ``{"liner_state", "peak_von_mises_Pa"[,
+"peak_position_deg", "fatigue_damage_per_revolution"]}`` (:func:`read_campaign_stress`), which the
+maintenance report plots against the liner state."""
 
 
 def campaign_profiles_record(profiles: dict) -> list[dict]:

@@ -536,6 +536,14 @@ def _maintenance(sc, case, out, store):
                                                 "profile_csv": [f"profiles/profile_{i:02d}.csv" for i in range(len(series.w))]})
         results["profiles"] = {"scheme": series.scheme, "backing_radius_m": series.backing_radius_m,
                                "states": series.w.tolist()}
+    from dem.sweep import CAMPAIGN_STRESS
+
+    stress = t.provenance.get(CAMPAIGN_STRESS) or []
+    if stress:
+        results["liner_stress"] = {"by_liner_state": stress,
+                                   "source": "the table's wear campaign: the DEM's loads on one lifter pitch through a "
+                                             "revolution at each state, plane-strain FEM (dem.stress)"}
+        frames["liner_stress"] = pd.DataFrame(stress)
     sections, images = _maintenance_report(sc, out, life, rows, relinings, cal, meas, series, facts, w_rel, results)
     files = images + ([f"profiles/profile_{i:02d}.csv" for i in range(len(series.w))] if series is not None else [])
     rates = {"liner_life_step_h": dt / 3600.0, "operating_history": (
@@ -670,6 +678,29 @@ def _maintenance_report(sc, out, life, rows, relinings, cal, meas, series, facts
                                 f"[{cal.ci95[0]:.4g}, {cal.ci95[1]:.4g}] from {cal.n} measurements of {cal.quantity}; "
                                 f"rms residual {cal.rmse:.3g} {cal.unit}."],
                                [("calibration.png", "Fit and residuals")]))
+    if "liner_stress" in results:
+        st = results["liner_stress"]["by_liner_state"]
+        ws = np.array([r["liner_state"] for r in st])
+        vm = np.array([r["peak_von_mises_Pa"] for r in st])
+        fig, ax = rp.figure(1, 1, size=(8, 4))
+        ax[0, 0].plot(ws, vm / 1e6, "o-", label="peak von Mises stress of a liner section through a revolution")
+        ax[0, 0].axvline(w_rel, color="r", ls=":", lw=0.9, label=f"relining threshold w = {w_rel:.3g}")
+        ax[0, 0].axvspan(results["liner_state_start"], results["liner_state_end"], color="C0", alpha=0.1,
+                         label="this plan's liner states")
+        ax[0, 0].set_xlabel("liner state w [-]")
+        ax[0, 0].set_ylabel("peak von Mises [MPa]")
+        ax[0, 0].legend(fontsize=8)
+        imgs.append(rp.save(fig, out / "liner_stress.png"))
+        at = float(np.interp(w_rel, ws, vm)) if ws[0] <= w_rel <= ws[-1] else None
+        tab = [(f"w = {r['liner_state']:.3f}", f"{r['peak_von_mises_Pa'] / 1e6:.3g} MPa"
+                + (f", damage {r['fatigue_damage_per_revolution']:.3g} per revolution"
+                   if "fatigue_damage_per_revolution" in r else "")) for r in st]
+        secs.append(rp.Section("Liner stress as the liner wears",
+                               [f"Peak von Mises stress of one lifter pitch through a revolution at each of the table's "
+                                f"campaign states: {vm[0] / 1e6:.3g} MPa new, {vm[-1] / 1e6:.3g} MPa at w = {ws[-1]:.3g}"
+                                + (f"; {at / 1e6:.3g} MPa at the relining threshold." if at is not None else ".")],
+                               [("liner_stress.png", "Peak stress against liner state")],
+                               [("Peak stress by liner state", tab)]))
     li = results["liner_integration"]
     secs.append(rp.Section("Numerics", [f"Liner life: {li['scheme']} (order {li['order']}), step {li['dt_h']:.4g} h, "
                                         f"{li['steps']} steps in {li['wall_s']:.3g} s; estimated error in w {li['estimated_error_liner_state']:.2g}."]))

@@ -213,6 +213,12 @@ def test_a_wear_campaign_with_a_stress_model_reports_peak_stress_per_step(tmp_pa
     # seed 000's bidirectional coupling: each step's worn profile re-meshed and its stress recomputed
     assert list(table["step"]) == [0, 1]
     assert np.all(table["peak_von_mises_Pa"] > 0) and np.all(table["fatigue_damage_per_revolution"] > 0)
+    # a sweep on this campaign carries its stresses into the table's provenance, by liner state
+    from dem.sweep import read_campaign_stress
+
+    rows = read_campaign_stress(tmp_path / "camp")
+    assert [r["liner_state"] for r in rows] == [round(float(w), 4) for w in table["worn_fraction"]]
+    assert [r["peak_von_mises_Pa"] for r in rows] == list(table["peak_von_mises_Pa"])
 
 
 def test_neighbour_loads_shift_the_recorded_pitch_by_one_pitch_of_rotation():
@@ -235,3 +241,33 @@ def test_neighbour_loads_shift_the_recorded_pitch_by_one_pitch_of_rotation():
         assert np.max(np.abs(N[:, col] - (f(th + p * pitch) + k))) < 2e-3      # 2° linear interpolation of cos
     back = neighbour_loads(loads, rec, [5], 4, 32, pitch, direction=-1.0)["normal_N"][:, 0]
     assert np.max(np.abs(back - (f(th - pitch) + 3))) < 2e-3                     # turning the other way
+
+
+def test_a_plate_held_at_its_bolts_is_softer_than_one_seated_on_the_shell(builders):
+    """The same section and loads: held only at two bolt patches, with the rest of its back face free, the
+    plate bends, and its largest stress exceeds the seated plate's (whose whole back face is fixed); the
+    patches are where the case puts them."""
+    from dataclasses import replace
+
+    from dem import MillCase
+    from dem.case import StressSettings
+    from dem.stress import liner_section, von_mises
+
+    case = MillCase.from_dict(builders.case_dict())
+    seated = replace(case, stress=StressSettings(pitches=1))
+    bolted = replace(case, stress=StressSettings(pitches=1, support="bolts", bolt_offsets_deg=(-12.0, 12.0),
+                                                 bolt_width_m=0.004))
+    a, segs = liner_section(seated, lifter=0)
+    b, segs_b = liner_section(bolted, lifter=0)
+    assert list(segs) == list(segs_b) and "bolt" in b.facets and "bolt" not in a.facets
+    # the bolt patches' facets lie on the backing arc, at +-12 deg from the lifter's centre
+    pts = b.points[np.unique(b.edges["bolt"])]
+    ang = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]) - a.centre_angle_rad)
+    ang = (ang + 180) % 360 - 180
+    assert set(np.round(np.abs(ang)).astype(int)) <= {11, 12, 13} and (ang > 0).any() and (ang < 0).any()
+    f = np.zeros(len(a.load_names))
+    f[[a.load_names.index(f"N{s}") for s in segs]] = 1e5          # a uniform pressure of 0.1 MPa on the pitch
+    fb = np.zeros(len(b.load_names))
+    fb[[b.load_names.index(f"N{s}") for s in segs]] = 1e5
+    va, vb = von_mises(a.stress(f)).max(), von_mises(b.stress(fb)).max()
+    assert vb > 1.5 * va > 0

@@ -327,3 +327,32 @@ def test_reading_a_sweep_runs_no_campaign(tmp_path, monkeypatch):
     assert len(calls) == 1 and not sf.campaign_needed
     spec = sf.spec()
     assert [float(w) for w in spec.axes["liner_state"]] == sorted(read_campaign_profiles(DATA / "small_campaign"))
+
+
+@pytest.mark.skipif(__import__("shutil").which("liggghts") is None, reason="LIGGGHTS is not installed")
+def test_a_sweep_through_liggghts_records_its_engine(tmp_path):
+    """``[engine] name = "liggghts"``: every point exported, run by LIGGGHTS and read back; the table records
+    the engine of each point, carries power and torque (not the engine's wear), and its power grows with the
+    filling as the charge's mass does. The engine is part of the sweep's hash (a checkpoint of the built-in
+    engine's points is not reused)."""
+    from dem.sweep import evaluate_point
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    built = SweepSpec.from_toml(write_sweep(tmp_path / "a"))
+    spec = SweepSpec.from_toml(write_sweep(tmp_path / "b", **{"[measure]": '[engine]\nname = "liggghts"\n\n[measure]'}))
+    assert spec.engine["name"] == "liggghts" and spec.hash() != built.hash()
+    table = run_sweep(spec, tmp_path / "ck")
+    assert set(table.provenance["engines"]) == {"liggghts"} and len(table.provenance["engines"]) == 8
+    assert "net_power_W" in table.outputs and "wear_volume_rate_m3_s" not in table.outputs
+    P = table.values["net_power_W"]
+    assert np.all(P[:, 1, :] > P[:, 0, :]) and np.all(P > 0)
+    omega = table.axes["speed_fraction_critical"][:, None, None] * spec.base_case.critical_speed_rad_s
+    assert np.allclose(table.values["torque_N_m"] * omega, P, rtol=1e-9)          # P = T omega at each speed
+    assert evaluate_point(built, built.grid_points()[0])["engine"] == "builtin"
+
+
+def test_a_liggghts_engine_that_is_not_installed_is_refused(tmp_path):
+    p = write_sweep(tmp_path, **{"[measure]": '[engine]\nname = "liggghts"\ncommand = "no-such-liggghts"\n\n[measure]'})
+    with pytest.raises(InputError, match="engine.command"):
+        SweepSpec.from_toml(p)
