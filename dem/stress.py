@@ -320,16 +320,15 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
     for tag, ts in pieces:
         curves.append((tag, [(Rb * math.cos(t), Rb * math.sin(t)) for t in ts]))
     curves.append(("side_lo", [arc1, tuple(pts[0])]))
-    size = None
-    if npit > 1:      # the neighbours only restrain and load the middle pitch: triangles growing to 4 h there,
-        # h within the middle pitch and an averaging radius (3 h) beyond its cuts
-        half, margin = math.pi / n, 3.0 * h
+    half, margin = math.pi / n, 3.0 * h
 
-        def size(x, y):
-            r = math.hypot(x, y)
-            d = abs(wrap(math.atan2(y, x) - centre)) - half
-            return h if d * r <= margin else min(4.0 * h, h + 0.5 * (d * r - margin))
-    points, tri, edges = mesh_outline(curves, h, size)
+    def graded(x, y):
+        """The neighbours only restrain and load the middle pitch: triangles of h within it and an averaging
+        radius (3 h) beyond its cuts, growing to 4 h beyond."""
+        r = math.hypot(x, y)
+        d = abs(wrap(math.atan2(y, x) - centre)) - half
+        return h if d * r <= margin else min(4.0 * h, h + 0.5 * (d * r - margin))
+    points, tri, edges = mesh_outline(curves, h, graded if npit > 1 else None)
     surf = {f"S{s}": edges[f"S{s}"] for s in segs}
     loads = {}
     for s in segs:

@@ -129,6 +129,16 @@ def wear_scaled_table(t, k: float):
     return SurrogateTable(t.axes, values, errors, t.units, t.meta, prov, t.method)
 
 
+def speed_band(sc, t) -> tuple[float, float]:
+    """The scenario's speed band, refused unless it lies on the table's speed axis."""
+    lo, hi = sc.operation.speed_band_fraction_critical
+    ax = t.axes["speed_fraction_critical"]
+    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
+        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
+                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
+    return lo, hi
+
+
 def build(sc, case, t, out):
     """Plant, controller, estimator, simulator and disturbances of a closed-loop scenario."""
     import mpc
@@ -137,11 +147,7 @@ def build(sc, case, t, out):
 
     facts = mill_facts(t)
     wc = facts.critical_speed_rad_s
-    lo, hi = sc.operation.speed_band_fraction_critical
-    ax = t.axes["speed_fraction_critical"]
-    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
-        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
-                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
+    lo, hi = speed_band(sc, t)
     w0 = sc.liner.state
     M0, ore_kw, econ_kw, ch0 = charge_inputs(sc, t)
     J0 = sc.operation.filling_fraction          # the table's filling coordinate at the start (drive efficiency)

@@ -28,15 +28,12 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 import os
 import signal
 import sqlite3
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from millbase.errors import InputError
 

@@ -85,17 +85,13 @@ def build_plant(sc, case, t):
     from millbase import table_schema as schema
     from millbase.charge import ChargeModel
 
-    from .closed_loop import wear_scaled_table
+    from .closed_loop import speed_band, wear_scaled_table
     from .drive_transient import build_drive
     from .tables import mill_facts
 
     facts = mill_facts(t)
     wc = facts.critical_speed_rad_s
-    lo, hi = sc.operation.speed_band_fraction_critical
-    ax = t.axes["speed_fraction_critical"]
-    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
-        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
-                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
+    lo, hi = speed_band(sc, t)
     ore_kw = dict(sc.ore.charge)
     ch = ChargeModel.from_table(t.meta, ore_kw.get("ball_filling_fraction", 0.30), facts.volume_m3,
                                 ore_kw.get("ore_bulk_density_kg_m3", 1900.0))
@@ -503,8 +499,6 @@ def replay(sc, case, t, progress: bool = False):
 def run_plant_tracking(sc, case, out, store, progress: bool = False):
     """The ``plant_tracking`` kind for :func:`twin.runner.run`: replay, summary, report sections and series."""
     import time as _time
-
-    from scipy.stats import chi2
 
     from . import report as rp
     from .tables import load_table

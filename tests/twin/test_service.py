@@ -29,7 +29,11 @@ EXPORT = REPO / "scenarios" / "data" / "mshts_5500x6500_historian_week_SYNTHETIC
 SIGNALS = ["speed", "power", "feed", "load", "water", "sound"]
 BOUND_S = 240          # no test here may take longer (a hang guard; each takes seconds)
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+# asyncua's server leaves a monitored item's data-change coroutine unawaited when a node is deleted under a
+# subscription (the disappearing-tag test): its warning, not this project's
+pytestmark = [pytest.mark.filterwarnings("ignore::DeprecationWarning"),
+              pytest.mark.filterwarnings("ignore:coroutine 'MonitoredItemService.datachange_callback' was never "
+                                         "awaited:RuntimeWarning")]
 
 
 def _port():
@@ -194,7 +198,6 @@ def test_a_plant_server_restart_is_an_outage_and_the_service_reconnects(tmp_path
         return m
 
     m = asyncio.run(asyncio.wait_for(main(), BOUND_S))
-    kinds = [e[1] for e in m.store_events] if hasattr(m, "store_events") else None
     from twin.service import StateStore
 
     st = StateStore(sc.service.state_store)
