@@ -45,8 +45,15 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
            max_power_W: float | None = None, candidates: int = 9, wear_scale_factor: float = 1.0,
            hardness_factor: float | None = None, currency: str = "USD",
            wear_scale_factor_rel_sd: float = 0.0, charge_factor: float = 1.0, power_bias_W: float = 0.0,
-           holdup_kg: float | None = None) -> Advice:
-    """Recommended speed and the candidate table (see the module docstring)."""
+           holdup_kg: float | None = None, min_throughput_t_h: float | None = None,
+           on_infeasible: str = "raise") -> Advice:
+    """Recommended speed and the candidate table (see the module docstring).
+
+    ``min_throughput_t_h``: the advice must grind at least this (a tracked plant's feed): slower speeds are
+    infeasible; when no speed under the power limit grinds it, the advice is the most throughput the limit
+    allows (binding "feed"). ``on_infeasible``: with no speed under the power limit, "raise" (an input
+    error: a scenario's limit the mill cannot meet) or "lowest_power" (a tracker's advice must not stop:
+    the speed drawing least, binding "power_limit_exceeded")."""
     import pandas as pd
     from scipy.optimize import minimize_scalar
 
@@ -63,21 +70,39 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
     kw = dict(wear_scale_factor=wear_scale_factor, hardness_factor=hardness_factor, charge_factor=charge_factor,
               power_bias_W=power_bias_W, holdup_kg=holdup_kg)
     pts = operating_point(t, facts, econ, s, filling_fraction, liner_state, **kw)
-    feasible = np.ones(s.shape, bool) if max_power_W is None else pts["net_power_W"] <= max_power_W
-    if not feasible.any():
-        raise InputError("operation.max_power_W", max_power_W,
-                         f"no speed in the band draws less (lowest {pts['net_power_W'].min():.4g} W at "
-                         f"{s[np.argmin(pts['net_power_W'])]:.3f} of critical)")
+    power_ok = np.ones(s.shape, bool) if max_power_W is None else pts["net_power_W"] <= max_power_W
+    forced = None
+    if not power_ok.any():
+        if on_infeasible == "raise":
+            raise InputError("operation.max_power_W", max_power_W,
+                             f"no speed in the band draws less (lowest {pts['net_power_W'].min():.4g} W at "
+                             f"{s[np.argmin(pts['net_power_W'])]:.3f} of critical)")
+        forced = "power_limit_exceeded"
+    feed_ok = (np.ones(s.shape, bool) if min_throughput_t_h is None
+               else pts["throughput_t_h"] >= float(min_throughput_t_h))
+    feasible = power_ok & feed_ok
+    if forced is None and not feasible.any():
+        forced = "feed"                    # under the power limit, nothing grinds the feed: the most it can
 
     def score(x):
         p = operating_point(t, facts, econ, x, filling_fraction, liner_state, **kw)
-        val = float(p["cost_per_t"]) if objective == "min_cost_per_tonne" else -float(p["throughput_t_h"])
+        if forced == "power_limit_exceeded":
+            return float(p["net_power_W"])
+        val = -float(p["throughput_t_h"]) if (objective != "min_cost_per_tonne" or forced == "feed") \
+            else float(p["cost_per_t"])
         if max_power_W is not None and float(p["net_power_W"]) > max_power_W:
             val += 1e6 * (float(p["net_power_W"]) / max_power_W - 1.0) + 1e3
+        if forced is None and min_throughput_t_h is not None and float(p["throughput_t_h"]) < min_throughput_t_h:
+            val += 1e6 * (1.0 - float(p["throughput_t_h"]) / max(min_throughput_t_h, 1e-12)) + 1e3
         return val
 
-    obj = pts["cost_per_t"] if objective == "min_cost_per_tonne" else -pts["throughput_t_h"]
-    obj = np.where(feasible, obj, np.inf)
+    if forced == "power_limit_exceeded":
+        obj = pts["net_power_W"].astype(float)
+    elif forced == "feed":
+        obj = np.where(power_ok, -pts["throughput_t_h"], np.inf)
+    else:
+        obj = pts["cost_per_t"] if objective == "min_cost_per_tonne" else -pts["throughput_t_h"]
+        obj = np.where(feasible, obj, np.inf)
     i = int(np.argmin(obj))
     a, b = s[max(i - 1, 0)], s[min(i + 1, len(s) - 1)]
     best = s[i]
@@ -91,8 +116,13 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
     # what decided it
     tol = 1e-3 * (hi - lo)
     power_bound = max_power_W is not None and p["net_power_W"] >= 0.995 * max_power_W
-    if power_bound:
+    feed_bound = min_throughput_t_h is not None and p["throughput_t_h"] <= 1.005 * min_throughput_t_h
+    if forced is not None:
+        binding = forced
+    elif power_bound:
         binding = "power_limit"
+    elif feed_bound:
+        binding = "feed"
     elif best <= lo + tol:
         binding = "band_low"
     elif best >= hi - tol:
@@ -116,7 +146,7 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
     d = rows["cost_per_t"] - p["cost_per_t"]
     same = rows["feasible"] & (np.abs(d) <= 2.0 * np.hypot(se_t, se_b))
     rows["indistinguishable_from_best"] = same
-    reason = _reason(binding, objective, best, p, rows, max_power_W, currency)
+    reason = _reason(binding, objective, best, p, rows, max_power_W, currency, min_throughput_t_h)
     if objective == "min_cost_per_tonne" and np.isfinite(p["cost_per_t"]):
         reason += f" Cost per tonne {p['cost_per_t']:.3g} ± {p['cost_per_t_se']:.2g} {currency}/t (1 sigma, table and calibration)"
         band_s = rows.loc[same, "speed_fraction_critical"]
@@ -157,9 +187,19 @@ def _cost_se(t, econ, s, J, w, pts, wear_rel_sd=0.0):
     return se
 
 
-def _reason(binding, objective, s, p, rows, pmax, cur):
+def _reason(binding, objective, s, p, rows, pmax, cur, feed=None):
     pct = f"{100 * s:.1f} % of critical"
     cost = f"{p['cost_per_t']:.3g} {cur}/t"
+    if binding == "power_limit_exceeded":
+        return (f"Run at {pct}: every speed in the band draws more than the {pmax / 1e3:.4g} kW limit at the tracked "
+                f"state; this one draws least ({p['net_power_W'] / 1e3:.4g} kW). Reduce the feed or the ball charge.")
+    if binding == "feed" and feed is not None and p["throughput_t_h"] < feed * 0.995:
+        return (f"Run at {pct}: no speed under the power limit grinds the feed of {feed:.4g} t/h at the tracked "
+                f"hardness; this one grinds the most, {p['throughput_t_h']:.4g} t/h, at {cost}. The holdup will rise "
+                "unless the feed falls.")
+    if binding == "feed":
+        return (f"Run at {pct}: the slowest speed that grinds the feed of {feed:.4g} t/h at the tracked hardness, "
+                f"at {cost}; slower would be cheaper per tonne but would let the holdup rise.")
     if binding == "power_limit":
         return (f"Run at {pct}: the highest throughput the drive allows ({p['throughput_t_h']:.4g} t/h at "
                 f"{p['net_power_W'] / 1e3:.4g} kW, the {pmax / 1e3:.4g} kW limit) at {cost}.")

@@ -54,6 +54,7 @@ class TrackerSpec:
     holdup_rate_std_kg: float | None = None
     running_speed_fraction: float = 0.3     # below this fraction of critical the mill counts as stopped
     nis_window_h: float = 1.0
+    advise_for_feed: bool = True            # the advice must grind the feed measured over the last advisory interval
 
 
 def tracker_spec(t) -> TrackerSpec:
@@ -69,6 +70,7 @@ def tracker_spec(t) -> TrackerSpec:
                                 ("running_speed_fraction", "float", 1.0, "of critical"), ("nis_window_h", "float", 1e3, "h")):
         if t.has(key):
             kw[key] = t.get(key, kind, check=lambda v, hi=hi: pos(v) and v <= hi, allowed=f"must be in (0, {hi:g}] {unit}")
+    kw["advise_for_feed"] = t.get("advise_for_feed", "bool", True)
     t.finish()
     s = TrackerSpec(**kw)
     if s.advisory_interval_s < s.interval_s:
@@ -159,8 +161,15 @@ class PlantTracker:
         self.charge = self.plant.charge
         from .runner import _economics, _reline_state
 
+        from dataclasses import replace
+
         w_rel, _ = _reline_state(sc, self.facts)
-        self.econ = _economics(sc, self.facts, w_rel)
+        # the advice on the tracker's own model: its holdup kinetics, charge and drive efficiency
+        o, lim = self.plant.ore, self.plant.limits
+        self.econ = replace(_economics(sc, self.facts, w_rel), ball_filling_fraction=o.ball_filling_fraction,
+                            ore_bulk_density_kg_m3=o.ore_bulk_density_kg_m3,
+                            ore_half_saturation_kg=o.ore_half_saturation_kg,
+                            drive_efficiency=lim.gear_efficiency * lim.motor_efficiency)
         self.w = float(sc.liner.state)
         self.w_ref, self.w_sd_ref = self.w, 0.0
         self.w_sd = 0.0
@@ -259,7 +268,7 @@ class PlantTracker:
         return row
 
     # ---------------------------------------------------------------------------------- advice
-    def _advise_at(self, z, speed, feed):
+    def _advise_at(self, z, speed, feed, min_t_h=None):
         from .advisory import advise
 
         sc, op = self.sc, self.sc.operation
@@ -272,12 +281,13 @@ class PlantTracker:
         J = min(max(J, float(ax[0])), float(ax[-1]))
         k = float(ch.power_factor(M))
         b_net = self._bias_net_of(float(z[2]), M, H, speed, feed) if len(z) == 3 else 0.0
-        half = sc.ore.charge.get("ore_half_saturation_kg")
+        half = self.econ.ore_half_saturation_kg
         return advise(self.t, self.facts, self.econ, filling_fraction=J, liner_state=min(self.w, float(self.t.axes["liner_state"][-1])),
                       band=op.speed_band_fraction_critical, objective=op.objective, max_power_W=op.max_power_W,
                       candidates=op.candidates, wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=H,
                       currency=sc.economics.currency, wear_scale_factor_rel_sd=sc.liner.wear_scale_factor_rel_sd or 0.0,
-                      charge_factor=k, power_bias_W=b_net, holdup_kg=M if half is not None else None), (M, H, J, k, b_net)
+                      charge_factor=k, power_bias_W=b_net, holdup_kg=M if half is not None else None,
+                      min_throughput_t_h=min_t_h, on_infeasible="lowest_power"), (M, H, J, k, b_net)
 
     def _bias_net_of(self, b, M, H, speed, feed):
         """A bias b of the measured signal as mill net power [W]: b / (d measured / d net power) at the point."""
@@ -291,30 +301,32 @@ class PlantTracker:
         dP, dy = y1["net_power_W"] - y0["net_power_W"], y1[key] - y0[key]
         return 0.0 if abs(dy) < 1e-12 else b * dP / dy
 
-    def advise(self):
-        """The advice at the tracked state, its band over the 1-sigma points, and the state it used."""
+    def advise(self, feed_t_h=None):
+        """The advice at the tracked state (grinding at least ``feed_t_h`` when given), its band over the
+        1-sigma points, and the state it used."""
         speed = self.last_input["speed"] or 0.5 * sum(self.sc.operation.speed_band_fraction_critical) * self.wc
         feed = self.last_input["feed"] or 0.0
         z = np.array(self.ekf.z, float)
-        a, (M, H, J, k, b_net) = self._advise_at(z, speed, feed)
+        a, (M, H, J, k, b_net) = self._advise_at(z, speed, feed, feed_t_h)
         P = 0.5 * (self.ekf.P + self.ekf.P.T)
         try:
             L = np.linalg.cholesky(P + 1e-12 * np.diag(np.maximum(np.diag(P), 1e-12)))
         except np.linalg.LinAlgError:
             L = np.diag(np.sqrt(np.maximum(np.diag(P), 0.0)))
         pts = np.array([z + sgn * L[:, i] for i in range(len(z)) for sgn in (1.0, -1.0)])
-        speeds = [a.speed_fraction_critical, *self._grid_optima(pts, speed, feed)]
+        speeds = [a.speed_fraction_critical, *self._grid_optima(pts, speed, feed, feed_t_h)]
         c = a.candidates
         same = c.loc[c["indistinguishable_from_best"], "speed_fraction_critical"]
         lo = min(min(speeds), float(same.min()) if len(same) else a.speed_fraction_critical)
         hi = max(max(speeds), float(same.max()) if len(same) else a.speed_fraction_critical)
         return a, (lo, hi), {"ore_holdup_kg": M, "hardness": H, "filling_fraction": J, "charge_factor": k,
-                             "power_bias_net_W": b_net, "liner_state": self.w}
+                             "power_bias_net_W": b_net, "liner_state": self.w,
+                             "feed_t_h": float("nan") if feed_t_h is None else float(feed_t_h)}
 
     BAND_GRID = 81      # speeds over the band at which the 1-sigma points' optima are read (0.25 % of critical
                         # apart on a 0.65-0.85 band)
 
-    def _grid_optima(self, zs, speed, feed):
+    def _grid_optima(self, zs, speed, feed, min_t_h=None):
         """The best speed on a grid of :attr:`BAND_GRID` speeds over the band for each state of ``zs`` (one
         vectorised evaluation of the operating point; the central advice is refined, these are not)."""
         from .tables import operating_point
@@ -332,20 +344,24 @@ class PlantTracker:
         k = np.asarray(ch.power_factor(M), float) * np.ones_like(M)
         b = np.array([self._bias_net_of(float(z[2]), m, h, speed, feed) if len(z) == 3 else 0.0
                       for z, m, h in zip(zs, M, H)])
-        half = sc.ore.charge.get("ore_half_saturation_kg")
+        half = self.econ.ore_half_saturation_kg
         col = lambda v: np.asarray(v, float)[:, None]
         w = min(self.w, float(self.t.axes["liner_state"][-1]))
         p = operating_point(self.t, self.facts, self.econ, s[None, :], col(J), w,
                             wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=col(H), charge_factor=col(k),
                             power_bias_W=col(b), holdup_kg=col(M) if half is not None else None, extrapolation="clamp")
+        power_ok = (p["net_power_W"] <= op.max_power_W) if op.max_power_W is not None else np.ones_like(p["net_power_W"], bool)
+        feed_ok = (p["throughput_t_h"] >= min_t_h) if min_t_h is not None else np.ones_like(power_ok)
         obj = p["cost_per_t"] if op.objective == "min_cost_per_tonne" else -p["throughput_t_h"]
-        if op.max_power_W is not None:
-            obj = np.where(p["net_power_W"] <= op.max_power_W, obj, np.inf)
+        obj = np.where(power_ok & feed_ok, obj, np.inf)
         best = np.argmin(obj, axis=1)
         ok = np.isfinite(obj[np.arange(len(zs)), best])
-        # no feasible speed at a point: the lowest power there (where the advice goes at the limit)
+        # as the advice: nothing grinds the feed under the limit -> the most throughput under it; nothing under
+        # the limit -> the lowest power
+        most = np.argmax(np.where(power_ok, p["throughput_t_h"], -np.inf), axis=1)
+        any_power = power_ok.any(axis=1)
         low = np.argmin(p["net_power_W"], axis=1)
-        return s[np.where(ok, best, low)].tolist()
+        return s[np.where(ok, best, np.where(any_power, most, low))].tolist()
 
     def what_if(self, state, advised_fraction, actual_fraction, dt_s):
         """Model estimate of following the advice instead of what was run over ``dt_s``: the change in
@@ -355,7 +371,7 @@ class PlantTracker:
         sc = self.sc
         kw = dict(wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=state["hardness"],
                   charge_factor=state["charge_factor"], power_bias_W=state["power_bias_net_W"],
-                  holdup_kg=state["ore_holdup_kg"] if sc.ore.charge.get("ore_half_saturation_kg") is not None else None,
+                  holdup_kg=state["ore_holdup_kg"] if self.econ.ore_half_saturation_kg is not None else None,
                   extrapolation="clamp")
         w = min(state["liner_state"], float(self.t.axes["liner_state"][-1]))
         p = operating_point(self.t, self.facts, self.econ, np.array([advised_fraction, actual_fraction]),
@@ -397,6 +413,7 @@ class TrackingSession:
         self.i = 0
         self.pending = None                # the last advice, waiting for the speeds actually run after it
         self.run_speeds = []
+        self.run_feeds = []                # the feed measured since the last advice [t/h]
         self.latest_advice = None
 
     def interval(self, end, values, reasons):
@@ -410,10 +427,13 @@ class TrackingSession:
         row = {"time": end, **row}
         if "speed_fraction_critical" in row and reasons.get("speed", "") == "":
             self.run_speeds.append(row["speed_fraction_critical"])
+        if "feed_t_h" in row and reasons.get("feed", "") == "":
+            self.run_feeds.append(row["feed_t_h"])
         closed = None
         if self.i % self.adv_every == 0 and "hardness" in row:
             closed = self.close_advice()
-            a, band, state = tr.advise()
+            feed = float(np.mean(self.run_feeds)) if (self.sc.tracker.advise_for_feed and self.run_feeds) else None
+            a, band, state = tr.advise(feed)
             self.pending = {"time": end.isoformat(), "advised_speed_fraction_critical": a.speed_fraction_critical,
                             "advised_speed_rpm": a.speed_rpm, "band_low_fraction_critical": band[0],
                             "band_high_fraction_critical": band[1], "binding": a.binding, "reason": a.reason,
@@ -421,6 +441,7 @@ class TrackingSession:
                             **{f"tracked_{k}": v for k, v in state.items()}, "_state": state}
             self.latest_advice = {k: v for k, v in self.pending.items() if k != "_state"}
             self.run_speeds = []
+            self.run_feeds = []
         return row, closed
 
     def close_advice(self):
@@ -441,6 +462,7 @@ class TrackingSession:
     def state_dict(self) -> dict:
         tr, e = self.tracker, self.tracker.ekf
         return {"i": self.i, "pending": self.pending, "run_speeds": list(self.run_speeds),
+                "run_feeds": list(self.run_feeds),
                 "latest_advice": self.latest_advice,
                 "ekf": {"z": e.z.tolist(), "P": e.P.tolist()},
                 "tracker": {k: getattr(tr, k) for k in ("w", "w_sd", "w_ref", "w_sd_ref", "operating_h", "next_reading",
@@ -450,6 +472,7 @@ class TrackingSession:
     def load_state(self, d: dict) -> None:
         tr, e = self.tracker, self.tracker.ekf
         self.i, self.pending, self.run_speeds = int(d["i"]), d["pending"], list(d["run_speeds"])
+        self.run_feeds = list(d.get("run_feeds", []))
         self.latest_advice = d.get("latest_advice")
         e.z, e.P = np.array(d["ekf"]["z"], float), np.array(d["ekf"]["P"], float)
         for k, v in d["tracker"].items():

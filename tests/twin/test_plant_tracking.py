@@ -340,3 +340,30 @@ def test_ekf_leaves_out_a_missing_measurement():
     assert ekf.last_dof == 1 and np.isfinite(ekf.last_nis)
     ekf.update(0.75 * wc, 0.75 * wc, y["power_W"], y["mill_weight_kg"], 0.0, 70.0, 60.0)
     assert ekf.last_dof == 2
+
+
+def test_advice_for_a_feed_is_the_slowest_speed_that_grinds_it(tracker_parts):
+    """On the MSHTS table the cheapest tonne is the slowest speed; with the feed to grind the advice is the
+    slowest speed whose throughput reaches it (throughput there within 0.5 % of the feed); a feed no speed
+    under the power limit grinds gives the most the limit allows; a limit no speed meets gives the speed
+    drawing least (a tracker's advice never stops) instead of an input error."""
+    from twin.advisory import advise
+    from twin.tracking import PlantTracker
+
+    sc, case, t = tracker_parts
+    tr = PlantTracker(sc, case, t, sc.historian.policy)
+    kw = dict(filling_fraction=0.42, liner_state=0.15, band=(0.65, 0.85), candidates=11,
+              wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=1.05, holdup_kg=60e3)
+    free = advise(t, tr.facts, tr.econ, **kw)
+    assert free.binding == "band_low" and free.speed_fraction_critical == pytest.approx(0.65)
+    fed = advise(t, tr.facts, tr.econ, min_throughput_t_h=290.0, **kw)
+    assert fed.binding == "feed" and 0.7 < fed.speed_fraction_critical < 0.8
+    assert fed.point["throughput_t_h"] == pytest.approx(290.0, rel=0.005)
+    slower = advise(t, tr.facts, tr.econ, min_throughput_t_h=290.0, **{**kw, "band": (0.65, fed.speed_fraction_critical - 0.01)})
+    assert slower.point["throughput_t_h"] < 290.0 and slower.binding == "feed"     # the most a narrower band grinds
+    lim = advise(t, tr.facts, tr.econ, min_throughput_t_h=1000.0, max_power_W=3.9e6, **kw)
+    assert lim.binding == "feed" and lim.point["net_power_W"] <= 3.9e6 * 1.0001 and lim.point["net_power_W"] > 3.8e6
+    with pytest.raises(InputError, match="operation.max_power_W"):
+        advise(t, tr.facts, tr.econ, max_power_W=1e6, **kw)
+    low = advise(t, tr.facts, tr.econ, max_power_W=1e6, on_infeasible="lowest_power", **kw)
+    assert low.binding == "power_limit_exceeded" and low.speed_fraction_critical == pytest.approx(0.65, abs=1e-4)
