@@ -432,7 +432,10 @@ class TrackingSession:
         closed = None
         if self.i % self.adv_every == 0 and "hardness" in row:
             closed = self.close_advice()
-            feed = float(np.mean(self.run_feeds)) if (self.sc.tracker.advise_for_feed and self.run_feeds) else None
+            feed = None
+            if self.sc.tracker.advise_for_feed:    # the interval's measured feed; none good in it: the last known
+                last = tr.last_input.get("feed")
+                feed = float(np.mean(self.run_feeds)) if self.run_feeds else (None if last is None else 3.6 * last)
             a, band, state = tr.advise(feed)
             self.pending = {"time": end.isoformat(), "advised_speed_fraction_critical": a.speed_fraction_critical,
                             "advised_speed_rpm": a.speed_rpm, "band_low_fraction_critical": band[0],
@@ -523,6 +526,8 @@ def run_plant_tracking(sc, case, out, store, progress: bool = False):
     """The ``plant_tracking`` kind for :func:`twin.runner.run`: replay, summary, report sections and series."""
     import time as _time
 
+    import pandas as pd
+
     from . import report as rp
     from .tables import load_table
 
@@ -576,10 +581,16 @@ def run_plant_tracking(sc, case, out, store, progress: bool = False):
         "data_quality": quality, "tracker_wall_s": wall,
         "store_role": "observed",
     }
+    # times as the plant reads them: in the export's own zone (the tracker works in UTC)
+    zone = data.zone
+    local = (lambda ts: [pd.Timestamp(x).tz_convert(zone).isoformat() for x in ts]) if zone is not None else \
+        (lambda ts: [pd.Timestamp(x).isoformat() for x in ts])
     frame = frame.copy()
-    frame["time"] = [x.isoformat() for x in frame["time"]]
+    frame["time"] = local(frame["time"])
     adv = adv.copy()
-    imgs = _plots(frame, adv, tr, out, unit, sc)
+    if len(adv):
+        adv["time"] = local(adv["time"])
+    imgs = _plots(frame, adv, tr, out, unit, sc, zone)
     qrows = [(f"{sig}: {kind}", v) for sig, c in quality["by_tag"].items() for kind, v in c.items() if v]
     qrows += [(f"rows: {k}", v) for k, v in quality["rows"].items()]
     qrows += [(f"{sig}: held / skipped intervals", f"{h['held']} / {h['skipped']}") for sig, h in quality["handling"].items()]
@@ -618,12 +629,24 @@ def run_plant_tracking(sc, case, out, store, progress: bool = False):
     return rp.KindOutput(results, sections, {"tracking": frame, "advice": adv}, files, rates)
 
 
-def _plots(frame, adv, tr, out, unit, sc):
+def _plots(frame, adv, tr, out, unit, sc, zone=None):
     import pandas as pd
+    from matplotlib.dates import AutoDateLocator, ConciseDateFormatter
 
     from . import report as rp
 
-    t = pd.to_datetime(frame["time"], utc=True)
+    tz = zone if zone is not None else "UTC"
+    to_local = lambda col: pd.to_datetime(col, utc=True).dt.tz_convert(tz)          # noqa: E731
+
+    def dates(ax):
+        """Time axes in the plant's zone."""
+        loc = AutoDateLocator(tz=tz)
+        ax.xaxis.set_major_locator(loc)
+        ax.xaxis.set_major_formatter(ConciseDateFormatter(loc, tz=tz))
+        ax.set_xlabel(f"time (UTC{pd.Timestamp.now(tz=tz).strftime('%z')[:3]}:{pd.Timestamp.now(tz=tz).strftime('%z')[3:]})"
+                      if zone is not None else "time (UTC)")
+
+    t = to_local(frame["time"])
     imgs = {}
     ps = tr.power_signal
     f = 1e-3 if unit == "W" else 1.0
@@ -637,6 +660,7 @@ def _plots(frame, adv, tr, out, unit, sc):
     ax[1, 0].plot(t, frame["weight_predicted_kg"] / 1e3, "-", lw=0.8, color="C1", label="predicted")
     ax[1, 0].set_ylabel("mill weight [t]")
     ax[1, 0].legend(fontsize=8)
+    dates(ax[1, 0])
     imgs["power"] = rp.save(fig, out / "tracking_power.png")
     fig, ax = rp.figure(4, 1, size=(9, 9), sharex=True)
     for i, (col, sd, lab, k) in enumerate((("ore_holdup_kg", "ore_holdup_sd_kg", "ore holdup [t]", 1e-3),
@@ -647,6 +671,7 @@ def _plots(frame, adv, tr, out, unit, sc):
         ax[i, 0].plot(t, y, lw=0.9)
         ax[i, 0].fill_between(t, y - 2 * s, y + 2 * s, alpha=0.25, lw=0)
         ax[i, 0].set_ylabel(lab)
+    dates(ax[3, 0])
     imgs["state"] = rp.save(fig, out / "tracking_state.png")
     fig, ax = rp.figure(1, 1, size=(9, 3.2))
     per = max(1, int(round(3600.0 / sc.tracker.interval_s)))
@@ -657,23 +682,25 @@ def _plots(frame, adv, tr, out, unit, sc):
 
         idx = np.arange(len(g)) // per
         m = g.groupby(idx).agg(nis=("nis", "sum"), dof=("nis_dof", "sum"), time=("time", "first"))
-        tm = pd.to_datetime(m["time"], utc=True)
+        tm = to_local(m["time"])
         ax[0, 0].plot(tm, m["nis"] / m["dof"], ".-", lw=0.7, ms=3, label="hourly mean NIS per measurement")
         ax[0, 0].plot(tm, chi2.ppf(0.975, m["dof"]) / m["dof"], "r:", lw=0.8, label="95 % band")
         ax[0, 0].plot(tm, chi2.ppf(0.025, m["dof"]) / m["dof"], "r:", lw=0.8)
         ax[0, 0].set_yscale("log")
         ax[0, 0].legend(fontsize=8)
     ax[0, 0].set_ylabel("NIS / dof")
+    dates(ax[0, 0])
     imgs["nis"] = rp.save(fig, out / "tracking_nis.png")
     fig, ax = rp.figure(1, 1, size=(9, 3.5))
     if len(adv):
-        ta = pd.to_datetime(adv["time"], utc=True)
+        ta = to_local(adv["time"])
         ax[0, 0].step(ta, 100 * adv["advised_speed_fraction_critical"], where="post", label="advised", color="C2")
         ax[0, 0].fill_between(ta, 100 * adv["band_low_fraction_critical"], 100 * adv["band_high_fraction_critical"],
                               step="post", alpha=0.2, color="C2", lw=0, label="band")
     ax[0, 0].plot(t, 100 * frame["speed_fraction_critical"], lw=0.7, color="k", label="run by the operator")
     ax[0, 0].set_ylabel("speed [% of critical]")
     ax[0, 0].legend(fontsize=8)
+    dates(ax[0, 0])
     imgs["advice"] = rp.save(fig, out / "tracking_advice.png")
     fig, ax = rp.figure(1, 1, size=(9, 3.2))
     sigs = [s for s in ("speed", "feed", "power", "current", "load") if f"{s}_flag" in frame]
@@ -686,6 +713,8 @@ def _plots(frame, adv, tr, out, unit, sc):
                 ax[0, 0].plot(t[m], np.full(m.sum(), j), "|", ms=8, color=f"C{c}",
                               label=kd if j == 0 or not any(frame[f"{q}_flag"].eq(kd).any() for q in sigs[:j]) else None)
     ax[0, 0].set_yticks(range(len(sigs)), sigs)
-    ax[0, 0].legend(fontsize=7, ncol=4, loc="upper right")
+    ax[0, 0].set_ylim(-0.5, len(sigs) + 0.3)                  # room above the rows for the legend
+    ax[0, 0].legend(fontsize=7, ncol=7, loc="upper center", frameon=False)
+    dates(ax[0, 0])
     imgs["quality"] = rp.save(fig, out / "tracking_quality.png")
     return imgs
