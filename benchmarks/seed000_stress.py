@@ -46,8 +46,8 @@ SEED_B_DEG = 113.0
 def main() -> int:
     from tqdm import tqdm
 
-    from dem.stress import (default_average_radius_m, liner_section, neighbour_loads, record_section_loads,
-                            stress_history, write_section_vtu)
+    from dem.stress import (default_average_radius_m, liner_section, neighbour_loads, pitch_segments,
+                            record_section_loads, stress_history, write_section_vtu)
 
     stored = "--stored" in sys.argv or not CHECKPOINT.exists()
     toe = json.loads(PEAKS.read_text())["meta"]["toe_deg"]
@@ -66,7 +66,7 @@ def main() -> int:
     t0 = time.perf_counter()
     # the section in the liner steel's own E and nu ([stress] defaults), triangles of a quarter of rho
     sec, segs = liner_section(case, lifter=0)
-    one, segs1 = liner_section(case, lifter=0, pitches=1)     # the recorded pitch
+    segs1 = pitch_segments(case, lifter=0, pitches=1)         # the recorded pitch
     t_fem_build = time.perf_counter() - t0
     if stored:
         with np.load(OUT / "loads.npz") as z:

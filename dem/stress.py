@@ -222,12 +222,62 @@ def stress_settings(case):
     return case.stress if case.stress is not None else StressSettings()
 
 
+def _wrap(x: float) -> float:
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def surface_in_window(prof, lo: float, hi: float):
+    """The liner surface between the polar angles ``lo`` and ``hi`` (a window under a full turn): its points,
+    from the crossing of the lower cut to that of the upper one, counter-clockwise, and the DEM segment of
+    each piece. No FE model is built (:func:`pitch_segments` gives a pitch's segments alone)."""
+    a = prof.nodes_m
+    m = len(a)
+    rel = (np.arctan2(a[:, 1], a[:, 0]) - lo) % (2 * math.pi)
+    inside = np.where((rel > 0.0) & (rel < hi - lo))[0]
+    if len(inside) == 0:
+        raise InputError("liner", prof.n_segments, "has no node within the lifter pitch")
+
+    def crossing(p, q, target):
+        """The point of segment p-q at polar angle ``target`` (bisection on the wrapped angle)."""
+        t0, t1 = 0.0, 1.0
+        for _ in range(80):
+            tm = 0.5 * (t0 + t1)
+            x = p + tm * (q - p)
+            if _wrap(math.atan2(x[1], x[0]) - target) < 0.0:
+                t0 = tm
+            else:
+                t1 = tm
+        return p + 0.5 * (t0 + t1) * (q - p)
+
+    # walk the polyline counter-clockwise from the segment that enters the window at its lower cut
+    first = int(inside[np.argmin(rel[inside])])
+    k = (first - 1) % m
+    pts = [crossing(a[k], a[first], lo)]
+    segs = [k]
+    j = first
+    while 0.0 < rel[j] < hi - lo:
+        pts.append(a[j].copy())
+        segs.append(j)
+        j = (j + 1) % m
+    pts.append(crossing(a[(j - 1) % m], a[j], hi))
+    return pts, segs[:len(pts) - 1]
+
+
+def pitch_segments(case, lifter: int = 0, pitches: int = 1, profile=None) -> np.ndarray:
+    """The DEM segments of the section :func:`liner_section` would build (``pitches`` lifter pitches centred
+    on lifter ``lifter``), without meshing or solving it."""
+    prof = profile if profile is not None else case.profile
+    n = case.lifters.count
+    centre = math.radians(case.lifters.first_angle_deg) + 2 * math.pi * lifter / n
+    return np.array(surface_in_window(prof, centre - pitches * math.pi / n, centre + pitches * math.pi / n)[1])
+
+
 def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, h_m: float | None = None,
                   profile=None, pitches: int | None = None):
-    """The plane-strain model of one lifter pitch of the case's liner (``profile``: a worn one; default
-    the case's): the surface between the angles half a pitch either side of lifter ``lifter``'s centre,
-    the backing arc (fixed), the radial cuts (free), the liner steel's E and nu of ``[stress]`` (the DEM's
-    may be softened). Triangles of ``h_m``, else ``[stress] mesh_size_m``, else the shortest liner segment,
+    """The plane-strain model of the case's liner around lifter ``lifter`` (``profile``: a worn one; default
+    the case's): the surface between the angles ``pitches / 2`` pitches either side of the lifter's centre,
+    the backing arc (fixed, or at its bolts with ``[stress] support = "bolts"``), the outer radial cuts
+    (free), the liner steel's E and nu of ``[stress]`` (the DEM's may be softened). Triangles of ``h_m``, else ``[stress] mesh_size_m``, else the shortest liner segment,
     a quarter of the plate and a quarter of the averaging radius, whichever is smallest (the averaged peak
     then within 1 %, benchmarks/stress_convergence.md). Loads: "N<k>" and "T<k>", unit normal and
     tangential tractions on the part of DEM segment k inside the section. ``pitches`` (default ``[stress]
@@ -246,39 +296,8 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
     Rb = backing_radius_m if backing_radius_m is not None else default_backing_radius_m(case)
     centre = math.radians(case.lifters.first_angle_deg) + 2 * math.pi * lifter / n
     lo, hi = centre - npit * math.pi / n, centre + npit * math.pi / n
+    pts, segs = surface_in_window(prof, lo, hi)
     a = prof.nodes_m
-    m = len(a)
-    wrap = lambda x: (x + math.pi) % (2 * math.pi) - math.pi                 # noqa: E731
-    ang = np.arctan2(a[:, 1], a[:, 0])
-    rel = (ang - lo) % (2 * math.pi)
-    inside = np.where((rel > 0.0) & (rel < hi - lo))[0]
-    if len(inside) == 0:
-        raise InputError("liner", prof.n_segments, "has no node within the lifter pitch")
-
-    def crossing(p, q, target):
-        """The point of segment p-q at polar angle ``target`` (bisection on the wrapped angle)."""
-        t0, t1 = 0.0, 1.0
-        for _ in range(80):
-            tm = 0.5 * (t0 + t1)
-            x = p + tm * (q - p)
-            if wrap(math.atan2(x[1], x[0]) - target) < 0.0:
-                t0 = tm
-            else:
-                t1 = tm
-        return p + 0.5 * (t0 + t1) * (q - p)
-
-    # walk the polyline counter-clockwise from the segment that enters the pitch at its lower cut
-    first = int(inside[np.argmin(rel[inside])])
-    k = (first - 1) % m
-    pts = [crossing(a[k], a[first], lo)]
-    segs = [k]
-    j = first
-    while 0.0 < rel[j] < hi - lo:
-        pts.append(a[j].copy())
-        segs.append(j)
-        j = (j + 1) % m
-    pts.append(crossing(a[(j - 1) % m], a[j], hi))
-    segs = segs[:len(pts) - 1]
     seg_len = np.linalg.norm(np.diff(np.array(pts), axis=0), axis=1)
     h = h_m if h_m is not None else st.mesh_size_m
     if h is None:
@@ -292,8 +311,8 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
     curves = []
     for k in range(len(pts) - 1):
         curves.append((f"S{segs[k]}", [tuple(pts[k]), tuple(pts[k + 1])]))
-    arc_t = np.linspace(hi, lo, narc + 1)
-    pieces = [("back", arc_t)]
+    arc = lambda t0, t1: np.linspace(t0, t1, max(2, int(math.ceil(Rb * abs(t0 - t1) / h)) + 1))   # noqa: E731
+    pieces = [("back", np.linspace(hi, lo, narc + 1))]
     if st.support == "bolts":
         # the back arc cut at each bolt's patch (every pitch of the section), the patches fixed, the rest free
         half = 0.5 * st.bolt_width_m / Rb
@@ -310,10 +329,9 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
         for a_, b_ in cuts:
             if b_ > t_prev:
                 raise InputError("stress.bolt_width_m", st.bolt_width_m, "makes neighbouring bolts overlap")
-            pieces.append(("back", np.linspace(t_prev, b_, max(2, int(math.ceil(Rb * (t_prev - b_) / h)) + 1))))
-            pieces.append(("bolt", np.linspace(b_, a_, max(2, int(math.ceil(Rb * (b_ - a_) / h)) + 1))))
+            pieces += [("back", arc(t_prev, b_)), ("bolt", arc(b_, a_))]
             t_prev = a_
-        pieces.append(("back", np.linspace(t_prev, lo, max(2, int(math.ceil(Rb * (t_prev - lo) / h)) + 1))))
+        pieces.append(("back", arc(t_prev, lo)))
     arc0 = (Rb * math.cos(hi), Rb * math.sin(hi))
     arc1 = (Rb * math.cos(lo), Rb * math.sin(lo))
     curves.append(("side_hi", [tuple(pts[-1]), arc0]))
@@ -326,7 +344,7 @@ def liner_section(case, lifter: int = 0, backing_radius_m: float | None = None, 
         """The neighbours only restrain and load the middle pitch: triangles of h within it and an averaging
         radius (3 h) beyond its cuts, growing to 4 h beyond."""
         r = math.hypot(x, y)
-        d = abs(wrap(math.atan2(y, x) - centre)) - half
+        d = abs(_wrap(math.atan2(y, x) - centre)) - half
         return h if d * r <= margin else min(4.0 * h, h + 0.5 * (d * r - margin))
     points, tri, edges = mesh_outline(curves, h, graded if npit > 1 else None)
     surf = {f"S{s}": edges[f"S{s}"] for s in segs}

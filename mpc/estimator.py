@@ -175,27 +175,24 @@ class EKF:
         self.last_prediction = (float(yh[0]), float(yh[1]))     # one-step-ahead (power, weight), bias included
         use = [power_W is not None and math.isfinite(power_W),
                s.weight_std_kg is not None and weight_kg is not None and math.isfinite(weight_kg)]
-        if not any(use):                         # nothing measured this sample: the prediction stands
-            lo, hi = s.hardness_bounds
-            zp[0] = max(zp[0], 0.0)
-            zp[1] = min(max(zp[1], lo), hi)
-            self.z, self.P = zp, 0.5 * (Pp + Pp.T)
-            self.last_nis, self.last_dof = float("nan"), 0
-            return self.estimate
         rows = [i for i in (0, 1) if use[i]]
-        yh, C = yh[rows], C[rows]
-        y = np.array([power_W if use[0] else 0.0, weight_kg if use[1] else 0.0], float)[rows]
-        R = np.diag([s.power_std_W**2, (s.weight_std_kg or 1.0)**2])[np.ix_(rows, rows)]
-        S = C @ Pp @ C.T + R
-        K = Pp @ C.T @ np.linalg.inv(S)
-        innov = y - yh
-        self.last_nis, self.last_dof = float(innov @ np.linalg.solve(S, innov)), len(rows)
-        z = zp + K @ innov
-        I_KC = np.eye(len(z)) - K @ C
-        self.P = I_KC @ Pp @ I_KC.T + K @ R @ K.T          # Joseph form (stays symmetric positive definite)
+        if rows:
+            yh, C = yh[rows], C[rows]
+            y = np.array([power_W if use[0] else 0.0, weight_kg if use[1] else 0.0], float)[rows]
+            R = np.diag([s.power_std_W**2, (s.weight_std_kg or 1.0)**2])[np.ix_(rows, rows)]
+            S_inv = np.linalg.inv(C @ Pp @ C.T + R)
+            K = Pp @ C.T @ S_inv
+            innov = y - yh
+            z = zp + K @ innov
+            I_KC = np.eye(len(z)) - K @ C
+            P = I_KC @ Pp @ I_KC.T + K @ R @ K.T          # Joseph form (stays symmetric positive definite)
+            self.last_nis, self.last_dof = float(innov @ S_inv @ innov), len(rows)
+            self.innovations.append(innov)
+        else:                                    # nothing measured this sample: the prediction stands
+            z, P = zp, 0.5 * (Pp + Pp.T)
+            self.last_nis, self.last_dof = float("nan"), 0
         lo, hi = s.hardness_bounds
         z[0] = max(z[0], 0.0)
         z[1] = min(max(z[1], lo), hi)
-        self.z = z
-        self.innovations.append(innov)
+        self.z, self.P = z, P
         return self.estimate

@@ -23,7 +23,7 @@ import numpy as np
 
 from millbase.errors import InputError
 
-from .tables import grinding_output, operating_point
+from .tables import check_speed_band, grinding_output, operating_point
 
 
 @dataclass
@@ -57,11 +57,7 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
     import pandas as pd
     from scipy.optimize import minimize_scalar
 
-    lo, hi = band
-    ax = t.axes["speed_fraction_critical"]
-    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
-        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
-                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
+    lo, hi = check_speed_band(t, band)
     for name, v in (("operation.filling_fraction", filling_fraction), ("liner.state", liner_state)):
         axis = t.axes["filling_fraction" if "filling" in name else "liner_state"]
         if not axis[0] - 1e-12 <= v <= axis[-1] + 1e-12:

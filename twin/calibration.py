@@ -115,6 +115,20 @@ def _to_measured(m: Measurements, facts, series, w):
     return facts.liner_mass_new_kg - w * facts.liner_wearable_mass_kg
 
 
+def state_of_reading(quantity: str, values, facts, series=None):
+    """The liner state w a reading of ``quantity`` gives (the inverse of the prediction the fit uses):
+    mass and volume lose ``w`` times the wearable part; a lifter height is read on the worn profiles
+    (``series``: :class:`twin.profiles.ProfileSeries`)."""
+    v = np.asarray(values, float)
+    if quantity == "liner_mass_kg":
+        return (facts.liner_mass_new_kg - v) / facts.liner_wearable_mass_kg
+    if quantity == "liner_volume_m3":
+        return (facts.liner_mass_new_kg / facts.liner_density_kg_m3 - v) / facts.wearable_volume_m3
+    if series is None:
+        raise InputError("liner.measurements_csv", quantity, "lifter heights need the liner profiles (case with lifters)")
+    return series.state_at_height(v)
+
+
 def check_against_table(m: Measurements, facts, series=None, field: str = "liner.measurements_csv") -> None:
     """Readings must lie between the worn-out and 1.2 x the new liner of the table's mill (survey noise
     of a few per cent allowed above new)."""

@@ -44,7 +44,7 @@ def scenario_reduced_drive(scenario, case, plant, liner_state: float = 0.0):
 
 
 def charge_inputs(sc, t):
-    """The closed loop's charge inputs in the plant's units: (initial holdup [kg], ore settings, economics
+    """The closed loop's (and the plant tracker's: no controller, no band) charge inputs in the plant's units: (initial holdup [kg], ore settings, economics
     fields, the table's charge model), with the fillings a scenario may give on a stacked table (``operation.filling_fraction``,
     ``ore.feed_trip_filling``, ``controller.filling_band``) read as holdups through the table's charge
     model (:class:`millbase.charge.ChargeModel`). On a table whose ore sits in the bed's voids a filling
@@ -54,7 +54,7 @@ def charge_inputs(sc, t):
     from .tables import mill_facts
 
     ore = dict(sc.ore.charge)
-    econ = dict(sc.controller.economics)
+    econ = dict(sc.controller.economics) if sc.controller is not None else {}
     facts = mill_facts(t)
     ch = ChargeModel.from_table(t.meta, ore.get("ball_filling_fraction", 0.30), facts.volume_m3,
                                 ore.get("ore_bulk_density_kg_m3", 1900.0))
@@ -129,25 +129,15 @@ def wear_scaled_table(t, k: float):
     return SurrogateTable(t.axes, values, errors, t.units, t.meta, prov, t.method)
 
 
-def speed_band(sc, t) -> tuple[float, float]:
-    """The scenario's speed band, refused unless it lies on the table's speed axis."""
-    lo, hi = sc.operation.speed_band_fraction_critical
-    ax = t.axes["speed_fraction_critical"]
-    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
-        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
-                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
-    return lo, hi
-
-
 def build(sc, case, t, out):
     """Plant, controller, estimator, simulator and disturbances of a closed-loop scenario."""
     import mpc
 
-    from .tables import mill_facts
+    from .tables import check_speed_band, mill_facts
 
     facts = mill_facts(t)
     wc = facts.critical_speed_rad_s
-    lo, hi = speed_band(sc, t)
+    lo, hi = check_speed_band(t, sc.operation.speed_band_fraction_critical)
     w0 = sc.liner.state
     M0, ore_kw, econ_kw, ch0 = charge_inputs(sc, t)
     J0 = sc.operation.filling_fraction          # the table's filling coordinate at the start (drive efficiency)

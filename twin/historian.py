@@ -46,7 +46,9 @@ and why.
 """
 from __future__ import annotations
 
+import math
 import re
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,16 +56,9 @@ import numpy as np
 
 from millbase.errors import InputError
 
-# signal -> (SI name, required); "power" or "current" (one of them) is required
-SIGNALS = {
-    "speed": ("speed_rad_s", True),
-    "power": ("power_W", False),
-    "current": ("current_A", False),
-    "feed": ("feed_kg_s", True),
-    "load": ("weight_kg", False),
-    "water": ("water_m3_s", False),
-    "sound": ("sound_dB", False),
-}
+# signal -> required (in SI after :func:`to_si`: rad/s, W, A, kg/s, kg, m^3/s, dB); one of power / current
+SIGNALS = {"speed": True, "power": False, "current": False, "feed": True, "load": False, "water": False,
+           "sound": False}
 # signal -> unit -> factor to SI (speed: "fraction_critical" is multiplied by the mill's critical speed)
 UNITS = {
     "speed": {"rad_s": 1.0, "rpm": 2.0 * np.pi / 60.0, "fraction_critical": None, "percent_critical": None},
@@ -159,7 +154,7 @@ def parse_historian(t, resolve, field_name: str = "historian") -> HistorianSpec:
         g.finish()
         tags[sig] = TagSpec(sig, col, unit, scale, offset, rng, stuck, spike)
     tags_t.used.update(tags_t.data)
-    for sig, (_, required) in SIGNALS.items():
+    for sig, required in SIGNALS.items():
         if required and sig not in tags:
             raise InputError(f"{field_name}.tags.{sig}", None, "is required (a column, its unit)")
     if ("power" in tags) == ("current" in tags):
@@ -169,9 +164,7 @@ def parse_historian(t, resolve, field_name: str = "historian") -> HistorianSpec:
     kw = {}
     for key in HANDLED.values():
         if b.has(key):
-            kw[key] = b.choice(key, ACTIONS) if hasattr(b, "choice") else b.get(key, "str")
-            if kw[key] not in ACTIONS:
-                raise InputError(b.name(key), kw[key], f"must be one of {list(ACTIONS)}")
+            kw[key] = b.get(key, "str", check=lambda v: v in ACTIONS, allowed=f"must be one of {list(ACTIONS)}")
     kw["hold_max_s"] = b.get("hold_max_s", "float", 600.0, check=lambda v: v >= 0, allowed="must be >= 0 s")
     kw["stuck_after_s"] = b.get("stuck_after_s", "float", 1800.0, check=lambda v: v > 0, allowed="must be > 0 s")
     kw["spike_window"] = b.get("spike_window", "int", 31, check=lambda v: 5 <= v <= 1001 and v % 2 == 1,
@@ -281,7 +274,9 @@ class _Signal:
     """One signal's state in :class:`StreamCleaner` (plain data: saved and restored by the service)."""
 
     def __init__(self, h):
-        self.window = [(None, float("nan"), "pad", float("nan"))] * h     # (t_ns, x, pre-reason, x for Hampel)
+        # the Hampel window (t_ns, x, pre-reason, x for Hampel), its first half padded: the centre is decided
+        # when the window is full
+        self.window = deque([(None, float("nan"), "pad", float("nan"))] * h, maxlen=2 * h + 1)
         self.run_value = None
         self.run_start = None
         self.last_t = None
@@ -315,6 +310,7 @@ class StreamCleaner:
         self.rows = {"unordered_timestamp": 0, "duplicate_timestamp": 0}
         self.stale = set()                    # signals left out of the readiness check (a tag that disappeared)
         self.offset_ns = None
+        self.finished = False                 # finish() called: every interval may go out
 
     # --------------------------------------------------------------------------- samples in
     def push(self, signal: str, t_ns: int, raw, good_quality: bool = True) -> None:
@@ -334,7 +330,7 @@ class StreamCleaner:
             x = float("nan")
         if not good_quality:
             reason = "bad_quality"
-        elif x != x or x in (float("inf"), float("-inf")):
+        elif not math.isfinite(x):
             reason = "nan"
         elif tag.range is not None and not (tag.range[0] <= x <= tag.range[1]):
             reason = "out_of_range"
@@ -348,10 +344,11 @@ class StreamCleaner:
                     reason = "stuck"
             else:
                 st.run_value, st.run_start = x, t_ns
-        st.window.append((t_ns, x, reason, x if reason == "" else float("nan")))
-        if len(st.window) > 2 * self.h + 1:
-            st.window.pop(0)
-        if len(st.window) == 2 * self.h + 1:
+        self._slide(signal, st, (t_ns, x, reason, x if reason == "" else float("nan")))
+
+    def _slide(self, signal, st, entry):
+        st.window.append(entry)                          # the deque drops its oldest once full
+        if len(st.window) == st.window.maxlen:
             self._decide(signal, st)
 
     def _decide(self, signal, st):
@@ -398,32 +395,25 @@ class StreamCleaner:
         """End of the data: the last samples are decided (the window's later half padded)."""
         for signal, st in self.sig.items():
             for _ in range(self.h):
-                st.window.append((None, float("nan"), "pad", float("nan")))
-                if len(st.window) > 2 * self.h + 1:
-                    st.window.pop(0)
-                if len(st.window) == 2 * self.h + 1:
-                    self._decide(signal, st)
+                self._slide(signal, st, (None, float("nan"), "pad", float("nan")))
             if st.day is not None and st.day[1] and not st.day[2]:
                 self.counts[signal]["missing_day"] += 1
                 st.day = (st.day[0], True, True)
-        self._finished = True
+        self.finished = True
 
     # --------------------------------------------------------------------------- intervals out
-    def intervals(self, force_through: int | None = None):
-        """The finished intervals: those below every (not stale) signal's last decided interval, or all up to
-        ``force_through`` (an interval index), or all after :meth:`finish`."""
+    def intervals(self):
+        """The finished intervals: those below every (not stale) signal's last decided interval, or all after
+        :meth:`finish`."""
         import pandas as pd
 
         if self.t0 is None:
             return
-        active = [st for s, st in self.sig.items() if s not in self.stale]
-        done = getattr(self, "_finished", False)
-        if done:
+        if self.finished:
             last = max(st.decided_k for st in self.sig.values())
         else:
+            active = [st for s, st in self.sig.items() if s not in self.stale]
             last = (min(st.decided_k for st in active) - 1) if active else -1
-        if force_through is not None:
-            last = max(last, force_through)
         while self.next_k <= last:
             k = self.next_k
             values, reasons = {}, {}
@@ -440,9 +430,6 @@ class StreamCleaner:
                     values[s], reasons[s] = float("nan"), best
             self.next_k += 1
             yield pd.Timestamp(self.t0 + k * self.dt_ns, unit="ns", tz="UTC"), values, reasons
-
-    def interval_of(self, t_ns: int) -> int:
-        return max(0, -(-(int(t_ns) - self.t0) // self.dt_ns)) if self.t0 is not None else 0
 
 
 def clean(spec: HistorianSpec, df, interval_s: float, critical_speed_rad_s: float | None = None) -> CleanData:
@@ -491,7 +478,7 @@ def clean(spec: HistorianSpec, df, interval_s: float, critical_speed_rad_s: floa
     values = {s: np.asarray(v, float) for s, v in values.items()}
     ireasons = {s: np.asarray(r, dtype=object) for s, r in reasons.items()}
     counts = sc.counts
-    for sig, (_, required) in SIGNALS.items():
+    for sig, required in SIGNALS.items():
         if sig in spec.tags and (required or sig in ("power", "current")) and not np.isfinite(values[sig]).any():
             c = counts[sig]
             why = ", ".join(f"{v} {k}" for k, v in c.items() if v) or "no samples"

@@ -576,15 +576,12 @@ def _maintenance_report(sc, out, life, rows, relinings, cal, meas, series, facts
     for e in life.relinings[0]:
         a.axvline(e["time_s"] / 86400.0, color="r", lw=0.9)
     if meas is not None and cal is not None:
-        if cal.quantity == "lifter_height_m" and series is not None:
+        from .calibration import state_of_reading
+
+        ok = np.ones(len(meas.values), bool)
+        if cal.quantity == "lifter_height_m" and series is not None:      # heights the profiles reach
             ok = (meas.values <= series.lifter_height_m[0] + 1e-9) & (meas.values >= series.lifter_height_m[-1] - 1e-9)
-            wm = series.state_at_height(meas.values[ok])
-            hm = meas.operating_h[ok]
-        elif cal.quantity == "liner_mass_kg":
-            wm, hm = (facts.liner_mass_new_kg - meas.values) / facts.liner_wearable_mass_kg, meas.operating_h
-        else:
-            wm = (facts.liner_mass_new_kg / facts.liner_density_kg_m3 - meas.values) / facts.wearable_volume_m3
-            hm = meas.operating_h
+        wm, hm = state_of_reading(cal.quantity, meas.values[ok], facts, series), meas.operating_h[ok]
         # measurements are against operating hours: place them at the calendar day of that operating hour
         dm = np.interp(hm, rows["operating_h"], days)
         a.plot(dm, wm, "kx", label="measured (previous liner, as w)")

@@ -32,7 +32,7 @@ import os
 import signal
 import sqlite3
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from millbase.errors import InputError
@@ -64,7 +64,6 @@ class ServiceSpec:
     queue_size: int = 10000
     write_setpoint_node: str | None = None
     write_setpoint: bool = False
-    extra: dict = field(default_factory=dict)
 
 
 def parse_service(t, resolve, tags) -> ServiceSpec:
@@ -181,7 +180,8 @@ def load_cleaner(c, d) -> None:
     c.stale, c.offset_ns = set(d["stale"]), d["offset_ns"]
     for s, v in d["sig"].items():
         st = c.sig[s]
-        st.window = [tuple(w) for w in v["window"]]
+        st.window.clear()
+        st.window.extend(tuple(w) for w in v["window"])
         st.run_value, st.run_start, st.last_t, st.decided_k = v["run_value"], v["run_start"], v["last_t"], v["decided_k"]
         st.acc = {int(k): a for k, a in v["acc"].items()}
         st.day = tuple(v["day"]) if v["day"] else None
@@ -212,6 +212,7 @@ class MillService:
             self.outages, self.intervals = saved.get("outages", 0), saved.get("intervals", 0)
             store.event(self.name, "resumed", f"from interval {self.intervals}")
         self.last_sample = {}                # signal -> wall time of its last sample [s]
+        self.last_published = {}             # advisory node -> the value last written there
 
     def push(self, signal_name, t_ns, value, good):
         self.cleaner.push(signal_name, t_ns, value, good)
@@ -229,8 +230,8 @@ class MillService:
                     self.cleaner.stale.add(s)
                     self.store.event(self.name, "tag_stale", s)
 
-    def process(self):
-        """Run the tracker over the finished intervals; returns the advice given (the latest) or None."""
+    def process(self) -> bool:
+        """Run the tracker over the finished intervals (the state saved when any was); whether any was."""
         new = False
         for end, values, reasons in self.cleaner.intervals():
             row, closed = self.session.interval(end, values, reasons)
@@ -359,14 +360,22 @@ async def start_advisory_server(spec: ServiceSpec, mills):
 
 
 async def publish(nodes, m: MillService):
+    """Write the mill's published values that changed since the last write (none without an own server)."""
     from asyncua import ua
 
+    if not nodes:
+        return
     vals = m.published()
-    for key, v in vals.items():
-        vt = {"Outages": ua.VariantType.Int32, "IntervalsProcessed": ua.VariantType.Int64}.get(key)
-        await nodes[key].write_value(ua.Variant(v, vt) if vt else v)
     if m.last_update is not None:
-        await nodes["LastUpdate"].write_value(ua.Variant(m.last_update.to_pydatetime(), ua.VariantType.DateTime))
+        vals["LastUpdate"] = m.last_update.to_pydatetime()
+    types = {"Outages": ua.VariantType.Int32, "IntervalsProcessed": ua.VariantType.Int64,
+             "LastUpdate": ua.VariantType.DateTime}
+    last = m.last_published
+    for key, v in vals.items():
+        if key in last and (last[key] == v or (v != v and last[key] != last[key])):     # unchanged (NaN too)
+            continue
+        await nodes[key].write_value(ua.Variant(v, types[key]) if key in types else v)
+        last[key] = v
 
 
 # ------------------------------------------------------------------------------------------- the client loop
@@ -548,8 +557,7 @@ async def serve(scenarios, ready=None, stop: asyncio.Event | None = None):
     if ready is not None:
         ready(mills)
     try:
-        await asyncio.gather(*(run_mill(m, nodes[m.name], stop) if nodes[m.name] else run_mill(m, _NoNodes(), stop)
-                               for m in mills))
+        await asyncio.gather(*(run_mill(m, nodes[m.name], stop) for m in mills))
     finally:
         for m in mills:
             m.save()
@@ -558,16 +566,6 @@ async def serve(scenarios, ready=None, stop: asyncio.Event | None = None):
             await server.stop()
         for s in stores.values():
             s.close()
-
-
-class _NoNodes(dict):
-    """No advisory server: publishing is a no-op."""
-
-    def __getitem__(self, key):
-        class _N:
-            async def write_value(self, v):
-                return None
-        return _N()
 
 
 def main(paths, overrides=None) -> int:

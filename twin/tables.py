@@ -102,6 +102,16 @@ class Economics:
                                      self.reline_state * facts.wearable_volume_m3)
 
 
+def check_speed_band(t, band) -> tuple[float, float]:
+    """The speed band (fractions of critical), refused unless it lies on the table's speed axis."""
+    lo, hi = band
+    ax = t.axes["speed_fraction_critical"]
+    if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
+        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
+                         f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
+    return float(lo), float(hi)
+
+
 def grinding_output(t, econ: Economics) -> str:
     """The table output that grinds: ``econ.grinding_power``, with "auto" the useful power when the table
     has it, else the net power."""

@@ -36,7 +36,9 @@ import numpy as np
 
 from millbase.errors import InputError
 
-from .historian import SIGNALS
+from .historian import HANDLED
+
+USED = ("speed", "feed", "power", "current", "load")      # the signals the tracker reads (water, sound: counted only)
 
 
 @dataclass(frozen=True)
@@ -81,27 +83,20 @@ def tracker_spec(t) -> TrackerSpec:
 
 # ------------------------------------------------------------------------------------------- the plant
 def build_plant(sc, case, t):
-    """The tracker's :class:`mpc.MillPlant` (exact table spline, wear scaled by the liner's factor), its
-    drive limits from the scenario's motor, and the ore's charge model."""
+    """The tracker's :class:`mpc.MillPlant` (exact table spline, wear scaled by the liner's factor) with its
+    drive limits from the scenario's motor, the mill's facts, and the holdup prior [kg] (the scenario's
+    ``operation.ore_holdup_kg``, or on a stacked table its filling's holdup)."""
     import mpc
     from millbase import table_schema as schema
-    from millbase.charge import ChargeModel
 
-    from .closed_loop import speed_band, wear_scaled_table
+    from .closed_loop import charge_inputs, wear_scaled_table
     from .drive_transient import build_drive
-    from .tables import mill_facts
+    from .tables import check_speed_band, mill_facts
 
     facts = mill_facts(t)
     wc = facts.critical_speed_rad_s
-    lo, hi = speed_band(sc, t)
-    ore_kw = dict(sc.ore.charge)
-    ch = ChargeModel.from_table(t.meta, ore_kw.get("ball_filling_fraction", 0.30), facts.volume_m3,
-                                ore_kw.get("ore_bulk_density_kg_m3", 1900.0))
-    if "feed_trip_filling" in ore_kw:
-        if ch.reading == "voids":
-            raise InputError("ore.feed_trip_filling", ore_kw["feed_trip_filling"], "is a filling; this table's ore sits "
-                             "in the ball bed's voids: give feed_trip_holdup_kg")
-        ore_kw["feed_trip_holdup_kg"] = ch.holdup_at_filling(ore_kw.pop("feed_trip_filling"))
+    lo, hi = check_speed_band(t, sc.operation.speed_band_fraction_critical)
+    M0, ore_kw, _, _ = charge_inputs(sc, t)       # the closed loop's reading of the charge (holdup prior, trip)
     w0 = sc.liner.state
     J0 = sc.operation.filling_fraction
     s0 = sc.operation.speed_fraction_critical or 0.5 * (lo + hi)
@@ -115,28 +110,23 @@ def build_plant(sc, case, t):
                                 relining_cost=sc.economics.reline_cost)
     plant = mpc.MillPlant(wear_scaled_table(t, sc.liner.wear_scale_factor), limits, ore, econ, model="spline",
                           grinding_power=sc.ore.grinding_power)
-    return plant, facts
+    return plant, facts, M0
 
 
 def liner_readings(sc, facts):
     """(operating hours, liner state w, its 1-sigma) of the scenario's liner measurements, or None."""
     if sc.liner.measurements_csv is None:
         return None
-    from .calibration import read_measurements
+    from .calibration import read_measurements, state_of_reading
 
     m = read_measurements(sc.liner.measurements_csv)
-    sd = sc.liner.measurement_std
-    if m.quantity == "liner_mass_kg":
-        w = (facts.liner_mass_new_kg - m.values) / facts.liner_wearable_mass_kg
-        w_sd = sd / facts.liner_wearable_mass_kg
-    elif m.quantity == "liner_volume_m3":
-        V_new = facts.liner_mass_new_kg / facts.liner_density_kg_m3
-        w = (V_new - m.values) / facts.wearable_volume_m3
-        w_sd = sd / facts.wearable_volume_m3
-    else:
+    if m.quantity not in ("liner_mass_kg", "liner_volume_m3"):
         raise InputError("liner.measurements_csv", str(sc.liner.measurements_csv),
                          "a plant_tracking scenario reads liner_mass_kg or liner_volume_m3 (lifter heights need the "
                          "worn profiles of a maintenance plan)")
+    w = state_of_reading(m.quantity, m.values, facts)
+    # a reading's 1 sigma in w: the linear map's slope times the reading's own
+    w_sd = abs(float(state_of_reading(m.quantity, sc.liner.measurement_std, facts) - state_of_reading(m.quantity, 0.0, facts)))
     return m.operating_h, w, w_sd
 
 
@@ -148,7 +138,7 @@ class PlantTracker:
 
         self.sc, self.t, self.policy = sc, t, policy
         self.spec = sc.tracker
-        self.plant, self.facts = build_plant(sc, case, t)
+        self.plant, self.facts, holdup0 = build_plant(sc, case, t)
         self.wc = self.facts.critical_speed_rad_s
         self.power_signal = power_signal
         sp = self.spec
@@ -157,11 +147,11 @@ class PlantTracker:
                              initial_holdup_std_kg=sp.initial_holdup_std_kg, initial_hardness_std=sp.initial_hardness_std,
                              power_bias_rate_std_W=sp.power_bias_rate_std, initial_power_bias_std_W=sp.initial_power_bias_std,
                              power_output="power_W" if power_signal == "power" else "stator_current_A")
-        self.ekf = mpc.EKF(self.plant, es, holdup0_kg=sc.operation.ore_holdup_kg, hardness0=sc.ore.hardness_factor)
+        self.ekf = mpc.EKF(self.plant, es, holdup0_kg=holdup0, hardness0=sc.ore.hardness_factor)
         self.charge = self.plant.charge
-        from .runner import _economics, _reline_state
-
         from dataclasses import replace
+
+        from .runner import _economics, _reline_state
 
         w_rel, _ = _reline_state(sc, self.facts)
         # the advice on the tracker's own model: its holdup kinetics, charge and drive efficiency
@@ -181,7 +171,7 @@ class PlantTracker:
         self.last_good = {}                 # signal -> (value, elapsed s)
         self.last_input = {"speed": None, "feed": None}
         self.elapsed_s = 0.0
-        self.handling = {sig: {"held": 0, "skipped": 0} for sig in SIGNALS}
+        self.handling = {sig: {"held": 0, "skipped": 0} for sig in USED}
         self.stopped = None
 
     # ---------------------------------------------------------------------------------- one interval
@@ -204,9 +194,7 @@ class PlantTracker:
         for good). Returns the interval's row; ``self.stopped`` is set when the policy stops the tracking."""
         self.elapsed_s += dt_s
         used, acts = {}, {}
-        for sig in values:                  # water and sound are cleaned and counted, not used
-            if sig not in ("speed", "feed", "power", "current", "load"):
-                continue
+        for sig in (s_ for s_ in values if s_ in USED):
             used[sig], acts[sig] = self._apply(sig, values[sig], reasons.get(sig, ""))
             if acts[sig] == "stop":
                 self.stopped = {"signal": sig, "reason": reasons.get(sig) or "nan", "elapsed_s": self.elapsed_s}
@@ -268,94 +256,92 @@ class PlantTracker:
         return row
 
     # ---------------------------------------------------------------------------------- advice
-    def _advise_at(self, z, speed, feed, min_t_h=None):
-        from .advisory import advise
-
-        sc, op = self.sc, self.sc.operation
+    def _advice_inputs(self, zs, speed, feed):
+        """What the advice reads at each state of ``zs`` (rows (holdup, hardness[, bias])): holdup and hardness
+        within their bounds, the table's filling there, the charge-mass factor, and the bias as mill net power
+        (the measured signal's bias over the model's slope d measured / d net power, taken once at the first
+        state: on power it is the drive efficiency, on current nearly so across a few sigma)."""
+        zs = np.atleast_2d(np.asarray(zs, float))
         lo_h, hi_h = self.ekf.settings.hardness_bounds
-        M = max(float(z[0]), 0.0)
-        H = min(max(float(z[1]), lo_h), hi_h)
-        ch = self.charge
-        J = op.filling_fraction if ch.reading == "voids" else float(ch.table_filling(M))
-        ax = self.t.axes["filling_fraction"]
-        J = min(max(J, float(ax[0])), float(ax[-1]))
-        k = float(ch.power_factor(M))
-        b_net = self._bias_net_of(float(z[2]), M, H, speed, feed) if len(z) == 3 else 0.0
-        half = self.econ.ore_half_saturation_kg
-        return advise(self.t, self.facts, self.econ, filling_fraction=J, liner_state=min(self.w, float(self.t.axes["liner_state"][-1])),
-                      band=op.speed_band_fraction_critical, objective=op.objective, max_power_W=op.max_power_W,
-                      candidates=op.candidates, wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=H,
-                      currency=sc.economics.currency, wear_scale_factor_rel_sd=sc.liner.wear_scale_factor_rel_sd or 0.0,
-                      charge_factor=k, power_bias_W=b_net, holdup_kg=M if half is not None else None,
-                      min_throughput_t_h=min_t_h, on_infeasible="lowest_power"), (M, H, J, k, b_net)
-
-    def _bias_net_of(self, b, M, H, speed, feed):
-        """A bias b of the measured signal as mill net power [W]: b / (d measured / d net power) at the point."""
-        if b == 0.0 or not self.ekf.bias_state:
-            return 0.0
-        p = [self.w, feed]
-        dM = max(1e-3 * M, 10.0)
-        y0 = self.plant.outputs([speed, M, H], speed, p)
-        y1 = self.plant.outputs([speed, M + dM, H], speed, p)
-        key = "power_W" if self.power_signal == "power" else "stator_current_A"
-        dP, dy = y1["net_power_W"] - y0["net_power_W"], y1[key] - y0[key]
-        return 0.0 if abs(dy) < 1e-12 else b * dP / dy
+        M = np.maximum(zs[:, 0], 0.0)
+        H = np.clip(zs[:, 1], lo_h, hi_h)
+        ch, ax = self.charge, self.t.axes["filling_fraction"]
+        J = np.full_like(M, self.sc.operation.filling_fraction) if ch.reading == "voids" \
+            else np.asarray(ch.table_filling(M), float)
+        J = np.clip(J, float(ax[0]), float(ax[-1]))
+        k = np.asarray(ch.power_factor(M), float) * np.ones_like(M)
+        b = np.zeros_like(M)
+        if zs.shape[1] == 3 and self.ekf.bias_state:
+            p = [self.w, feed]
+            dM = max(1e-3 * M[0], 10.0)
+            y0 = self.plant.outputs([speed, M[0], H[0]], speed, p)
+            y1 = self.plant.outputs([speed, M[0] + dM, H[0]], speed, p)
+            key = "power_W" if self.power_signal == "power" else "stator_current_A"
+            dy = y1[key] - y0[key]
+            if abs(dy) > 1e-12:
+                b = zs[:, 2] * (y1["net_power_W"] - y0["net_power_W"]) / dy
+        return M, H, J, k, b
 
     def advise(self, feed_t_h=None):
         """The advice at the tracked state (grinding at least ``feed_t_h`` when given), its band over the
         1-sigma points, and the state it used."""
-        speed = self.last_input["speed"] or 0.5 * sum(self.sc.operation.speed_band_fraction_critical) * self.wc
+        from .advisory import advise
+
+        sc, op = self.sc, self.sc.operation
+        speed = self.last_input["speed"] or 0.5 * sum(op.speed_band_fraction_critical) * self.wc
         feed = self.last_input["feed"] or 0.0
         z = np.array(self.ekf.z, float)
-        a, (M, H, J, k, b_net) = self._advise_at(z, speed, feed, feed_t_h)
         P = 0.5 * (self.ekf.P + self.ekf.P.T)
         try:
             L = np.linalg.cholesky(P + 1e-12 * np.diag(np.maximum(np.diag(P), 1e-12)))
         except np.linalg.LinAlgError:
             L = np.diag(np.sqrt(np.maximum(np.diag(P), 0.0)))
-        pts = np.array([z + sgn * L[:, i] for i in range(len(z)) for sgn in (1.0, -1.0)])
-        speeds = [a.speed_fraction_critical, *self._grid_optima(pts, speed, feed, feed_t_h)]
+        zs = np.array([z] + [z + sgn * L[:, i] for i in range(len(z)) for sgn in (1.0, -1.0)])
+        M, H, J, k, b = self._advice_inputs(zs, speed, feed)
+        half = self.econ.ore_half_saturation_kg
+        a = advise(self.t, self.facts, self.econ, filling_fraction=float(J[0]), liner_state=self._table_w(self.w),
+                   band=op.speed_band_fraction_critical, objective=op.objective, max_power_W=op.max_power_W,
+                   candidates=op.candidates, wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=float(H[0]),
+                   currency=sc.economics.currency, wear_scale_factor_rel_sd=sc.liner.wear_scale_factor_rel_sd or 0.0,
+                   charge_factor=float(k[0]), power_bias_W=float(b[0]), holdup_kg=float(M[0]) if half is not None else None,
+                   min_throughput_t_h=feed_t_h, on_infeasible="lowest_power")
+        speeds = [a.speed_fraction_critical, *self._grid_optima((M[1:], H[1:], J[1:], k[1:], b[1:]), feed_t_h)]
         c = a.candidates
         same = c.loc[c["indistinguishable_from_best"], "speed_fraction_critical"]
         lo = min(min(speeds), float(same.min()) if len(same) else a.speed_fraction_critical)
         hi = max(max(speeds), float(same.max()) if len(same) else a.speed_fraction_critical)
-        return a, (lo, hi), {"ore_holdup_kg": M, "hardness": H, "filling_fraction": J, "charge_factor": k,
-                             "power_bias_net_W": b_net, "liner_state": self.w,
+        return a, (lo, hi), {"ore_holdup_kg": float(M[0]), "hardness": float(H[0]), "filling_fraction": float(J[0]),
+                             "charge_factor": float(k[0]), "power_bias_net_W": float(b[0]), "liner_state": self.w,
                              "feed_t_h": float("nan") if feed_t_h is None else float(feed_t_h)}
+
+    def _table_w(self, w):
+        """The liner state where the table is read: its axis ends the liner's reach."""
+        return min(w, float(self.t.axes["liner_state"][-1]))
 
     BAND_GRID = 81      # speeds over the band at which the 1-sigma points' optima are read (0.25 % of critical
                         # apart on a 0.65-0.85 band)
 
-    def _grid_optima(self, zs, speed, feed, min_t_h=None):
-        """The best speed on a grid of :attr:`BAND_GRID` speeds over the band for each state of ``zs`` (one
-        vectorised evaluation of the operating point; the central advice is refined, these are not)."""
+    def _grid_optima(self, inputs, min_t_h=None):
+        """The best speed on a grid of :attr:`BAND_GRID` speeds over the band for each state's advice inputs
+        (:meth:`_advice_inputs`; one vectorised evaluation of the operating point; the central advice is
+        refined, these are not), falling back as the advice does."""
         from .tables import operating_point
 
         sc, op = self.sc, self.sc.operation
+        M, H, J, k, b = inputs
         lo, hi = op.speed_band_fraction_critical
         s = np.linspace(lo, hi, self.BAND_GRID)
-        lo_h, hi_h = self.ekf.settings.hardness_bounds
-        M = np.maximum(zs[:, 0], 0.0)
-        H = np.clip(zs[:, 1], lo_h, hi_h)
-        ch = self.charge
-        ax = self.t.axes["filling_fraction"]
-        J = np.full_like(M, op.filling_fraction) if ch.reading == "voids" else np.asarray(ch.table_filling(M), float)
-        J = np.clip(J, float(ax[0]), float(ax[-1]))
-        k = np.asarray(ch.power_factor(M), float) * np.ones_like(M)
-        b = np.array([self._bias_net_of(float(z[2]), m, h, speed, feed) if len(z) == 3 else 0.0
-                      for z, m, h in zip(zs, M, H)])
-        half = self.econ.ore_half_saturation_kg
-        col = lambda v: np.asarray(v, float)[:, None]
-        w = min(self.w, float(self.t.axes["liner_state"][-1]))
-        p = operating_point(self.t, self.facts, self.econ, s[None, :], col(J), w,
+        col = lambda v: np.asarray(v, float)[:, None]          # noqa: E731
+        p = operating_point(self.t, self.facts, self.econ, s[None, :], col(J), self._table_w(self.w),
                             wear_scale_factor=sc.liner.wear_scale_factor, hardness_factor=col(H), charge_factor=col(k),
-                            power_bias_W=col(b), holdup_kg=col(M) if half is not None else None, extrapolation="clamp")
+                            power_bias_W=col(b), holdup_kg=col(M) if self.econ.ore_half_saturation_kg is not None else None,
+                            extrapolation="clamp")
         power_ok = (p["net_power_W"] <= op.max_power_W) if op.max_power_W is not None else np.ones_like(p["net_power_W"], bool)
         feed_ok = (p["throughput_t_h"] >= min_t_h) if min_t_h is not None else np.ones_like(power_ok)
         obj = p["cost_per_t"] if op.objective == "min_cost_per_tonne" else -p["throughput_t_h"]
         obj = np.where(power_ok & feed_ok, obj, np.inf)
         best = np.argmin(obj, axis=1)
-        ok = np.isfinite(obj[np.arange(len(zs)), best])
+        ok = np.isfinite(obj[np.arange(len(M)), best])
         # as the advice: nothing grinds the feed under the limit -> the most throughput under it; nothing under
         # the limit -> the lowest power
         most = np.argmax(np.where(power_ok, p["throughput_t_h"], -np.inf), axis=1)
@@ -373,9 +359,8 @@ class PlantTracker:
                   charge_factor=state["charge_factor"], power_bias_W=state["power_bias_net_W"],
                   holdup_kg=state["ore_holdup_kg"] if self.econ.ore_half_saturation_kg is not None else None,
                   extrapolation="clamp")
-        w = min(state["liner_state"], float(self.t.axes["liner_state"][-1]))
         p = operating_point(self.t, self.facts, self.econ, np.array([advised_fraction, actual_fraction]),
-                            state["filling_fraction"], w, **kw)
+                            state["filling_fraction"], self._table_w(state["liner_state"]), **kw)
         d = lambda name: float(p[name][0] - p[name][1])
         return {"energy_kWh": d("electrical_power_W") * dt_s / 3.6e6, "ore_t": d("throughput_kg_s") * dt_s / 1000.0,
                 "liner_state": d("liner_state_rate_1_s") * dt_s,
@@ -384,17 +369,17 @@ class PlantTracker:
 
 # ------------------------------------------------------------------------------------------- replay
 def nis_consistency(nis, dof, per_window: int):
-    """Windows of ``per_window`` updates: (mean NIS / dof per window, whether it lies in the chi-square 95 %
-    band of the window's total dof)."""
+    """Windows of ``per_window`` updates (the updates with measurements): (index of the window's first row,
+    mean NIS / dof, whether the window's NIS lies in the chi-square 95 % band of its total dof, that dof)."""
     from scipy.stats import chi2
 
     nis, dof = np.asarray(nis, float), np.asarray(dof, float)
-    ok = np.isfinite(nis) & (dof > 0)
-    nis, dof = nis[ok], dof[ok]
+    rows = np.nonzero(np.isfinite(nis) & (dof > 0))[0]
     out = []
-    for i in range(0, len(nis) - per_window + 1, per_window):
-        n, m = nis[i:i + per_window].sum(), dof[i:i + per_window].sum()
-        out.append((n / m, bool(chi2.ppf(0.025, m) <= n <= chi2.ppf(0.975, m))))
+    for i in range(0, len(rows) - per_window + 1, per_window):
+        w = rows[i:i + per_window]
+        n, m = nis[w].sum(), dof[w].sum()
+        out.append((int(w[0]), n / m, bool(chi2.ppf(0.025, m) <= n <= chi2.ppf(0.975, m)), m))
     return out
 
 
@@ -547,9 +532,7 @@ def run_plant_tracking(sc, case, out, store, progress: bool = False):
     last = frame.dropna(subset=["hardness"]).iloc[-1]
     quality = data.summary()
     quality["handling"] = {s: v for s, v in tr.handling.items() if s in sc.historian.tags}
-    quality["policy"] = {k: getattr(sc.historian.policy, k) for k in ("on_nan", "on_bad_quality", "on_out_of_range",
-                                                                      "on_stuck", "on_spike", "on_gap",
-                                                                      "hold_max_s")}
+    quality["policy"] = {k: getattr(sc.historian.policy, k) for k in (*HANDLED.values(), "hold_max_s")}
     followed = {}
     for key, label in (("energy_kWh", "electrical_energy_kWh"), ("ore_t", "ore_ground_t"),
                        ("liner_state", "liner_state"), ("cost", "cost")):
@@ -566,8 +549,8 @@ def run_plant_tracking(sc, case, out, store, progress: bool = False):
         "liner_state_sd_end": float(last["liner_state_sd"]), "operating_h_end": float(last["operating_h"]),
         "liner_readings_applied": int(frame["liner_reading"].notna().sum()),
         "nis": {"mean_per_measurement": nis_mean, "windows": len(win), "window_h": sc.tracker.nis_window_h,
-                "windows_inside_95pct": int(sum(w[1] for w in win)),
-                "share_inside_95pct": float(np.mean([w[1] for w in win])) if win else float("nan"),
+                "windows_inside_95pct": int(sum(w[2] for w in win)),
+                "share_inside_95pct": float(np.mean([w[2] for w in win])) if win else float("nan"),
                 "reading": "a consistent filter averages 1 per measurement; the share of windows inside the chi-square "
                            "95 % band should be near 0.95 (lower: the model or its noise settings miss the data)"},
         "advisories": int(len(adv)),
@@ -590,7 +573,7 @@ def run_plant_tracking(sc, case, out, store, progress: bool = False):
     adv = adv.copy()
     if len(adv):
         adv["time"] = local(adv["time"])
-    imgs = _plots(frame, adv, tr, out, unit, sc, zone)
+    imgs = _plots(frame, adv, tr, out, unit, zone, win)
     qrows = [(f"{sig}: {kind}", v) for sig, c in quality["by_tag"].items() for kind, v in c.items() if v]
     qrows += [(f"rows: {k}", v) for k, v in quality["rows"].items()]
     qrows += [(f"{sig}: held / skipped intervals", f"{h['held']} / {h['skipped']}") for sig, h in quality["handling"].items()]
@@ -611,7 +594,8 @@ def run_plant_tracking(sc, case, out, store, progress: bool = False):
             f"{len(frame)} intervals of {sc.tracker.interval_s:g} s over {span_h:.1f} h from {sc.historian.path.name}. "
             "The EKF follows the ore holdup, the ore hardness and the table's power bias; bands are ±2 sigma."],
             [(imgs["power"], "Measured and predicted (one step ahead) power"), (imgs["state"], "Estimates with their ±2σ bands"),
-             (imgs["nis"], "Normalised innovations squared, hourly means, with the chi-square 95 % band")],
+             (imgs["nis"], f"Normalised innovations squared, means over {sc.tracker.nis_window_h:g} h windows, with the "
+                          "chi-square 95 % band")],
             [("At the end of the export", est_rows)]),
         rp.Section("Advice along the way", [
             f"{len(adv)} advisories, every {sc.tracker.advisory_interval_s / 60:g} min, at the tracked state. The band is "
@@ -629,7 +613,7 @@ def run_plant_tracking(sc, case, out, store, progress: bool = False):
     return rp.KindOutput(results, sections, {"tracking": frame, "advice": adv}, files, rates)
 
 
-def _plots(frame, adv, tr, out, unit, sc, zone=None):
+def _plots(frame, adv, tr, out, unit, zone, nis_windows):
     import pandas as pd
     from matplotlib.dates import AutoDateLocator, ConciseDateFormatter
 
@@ -674,18 +658,14 @@ def _plots(frame, adv, tr, out, unit, sc, zone=None):
     dates(ax[3, 0])
     imgs["state"] = rp.save(fig, out / "tracking_state.png")
     fig, ax = rp.figure(1, 1, size=(9, 3.2))
-    per = max(1, int(round(3600.0 / sc.tracker.interval_s)))
-    ok = np.isfinite(frame["nis"].to_numpy(float)) & (frame["nis_dof"].to_numpy(float) > 0)
-    g = frame.loc[ok].reset_index(drop=True)
-    if len(g) >= per:
+    if nis_windows:
         from scipy.stats import chi2
 
-        idx = np.arange(len(g)) // per
-        m = g.groupby(idx).agg(nis=("nis", "sum"), dof=("nis_dof", "sum"), time=("time", "first"))
-        tm = to_local(m["time"])
-        ax[0, 0].plot(tm, m["nis"] / m["dof"], ".-", lw=0.7, ms=3, label="hourly mean NIS per measurement")
-        ax[0, 0].plot(tm, chi2.ppf(0.975, m["dof"]) / m["dof"], "r:", lw=0.8, label="95 % band")
-        ax[0, 0].plot(tm, chi2.ppf(0.025, m["dof"]) / m["dof"], "r:", lw=0.8)
+        first, ratio, _, dof = (np.array(c) for c in zip(*nis_windows))
+        tm = t.iloc[first]
+        ax[0, 0].plot(tm, ratio, ".-", lw=0.7, ms=3, label="mean NIS per measurement over each window")
+        ax[0, 0].plot(tm, chi2.ppf(0.975, dof) / dof, "r:", lw=0.8, label="95 % band")
+        ax[0, 0].plot(tm, chi2.ppf(0.025, dof) / dof, "r:", lw=0.8)
         ax[0, 0].set_yscale("log")
         ax[0, 0].legend(fontsize=8)
     ax[0, 0].set_ylabel("NIS / dof")

@@ -244,9 +244,12 @@ def test_neighbour_loads_shift_the_recorded_pitch_by_one_pitch_of_rotation():
 
 
 def test_a_plate_held_at_its_bolts_is_softer_than_one_seated_on_the_shell(builders):
-    """The same section and loads: held only at two bolt patches, with the rest of its back face free, the
-    plate bends, and its largest stress exceeds the seated plate's (whose whole back face is fixed); the
-    patches are where the case puts them."""
+    """The same section and loads: a seated plate (its whole back face fixed) under a uniform pressure p is
+    in compression, von Mises (1 - 2 nu) / (1 - nu) p = 0.57 p away from the lifter root's corner, which
+    raises the element peak (measured 1.7 p): below 3 p. Held only at two bolt patches, the rest of its back
+    face free, the plate bends between them, and bending stresses grow as p (span / thickness)^2 with a span
+    of several plate thicknesses: above 10 x the seated peak (measured 73 x). The patches are where the
+    case puts them."""
     from dataclasses import replace
 
     from dem import MillCase
@@ -270,4 +273,4 @@ def test_a_plate_held_at_its_bolts_is_softer_than_one_seated_on_the_shell(builde
     fb = np.zeros(len(b.load_names))
     fb[[b.load_names.index(f"N{s}") for s in segs]] = 1e5
     va, vb = von_mises(a.stress(f)).max(), von_mises(b.stress(fb)).max()
-    assert vb > 1.5 * va > 0
+    assert 0 < va < 3 * 1e5 and vb > 10 * va

@@ -112,10 +112,29 @@ class Running:
 
         await play(self.nodes, self.times[a:b], {s: c[a:b] for s, c in self.cols.items()}, bad=bad, pace_s=pace_s)
 
+    async def serve_rows(self, until, bad=None):
+        """The service started, every row after the first played (the first is the plant's value at the
+        start), until it has processed ``until`` intervals."""
+        await self.start_service()
+        await self.play(1, len(self.times), bad=bad)
+        await _until(lambda: self.mills[0].intervals >= until, 60)
+        return self.mills[0]
+
     async def close(self):
         self.stop.set()
         await asyncio.wait_for(self.task, 30)
         await self.server.stop()
+
+
+def _stored(sc):
+    """The service's store: (advice given, events)."""
+    from twin.service import StateStore
+
+    st = StateStore(sc.service.state_store)
+    try:
+        return st.advice(sc.name), st.events(sc.name)
+    finally:
+        st.close()
 
 
 def _scenario(ov):
@@ -161,18 +180,14 @@ def test_the_same_data_played_live_gives_the_replays_advice_bit_for_bit(tmp_path
     async def main():
         r = Running(sc, df, _columns(sc, df))
         await r.start_plant()
-        await r.start_service()
-        await r.play(1, len(df))
         # every interval but the last few (the Hampel window's later half is still to come)
-        await _until(lambda: r.mills[0].intervals >= len(fr) - sc.historian.policy.spike_window, 60)
+        await r.serve_rows(len(fr) - sc.historian.policy.spike_window)
         await r.close()
 
     asyncio.run(asyncio.wait_for(main(), BOUND_S))
-    from twin.service import StateStore
-
-    st = StateStore(sc.service.state_store)
-    a2 = st.advice(sc.name)
-    st.close()
+    a2, _ = _stored(sc)
+    # every advice given in both is the same; the service lacks at most the replay's last two, whose intervals
+    # the Hampel window's delay has not yet let out (600 rows: 40 advisories)
     assert _same(a1, a2) >= len(a1) - 2 >= 36
 
 
@@ -198,11 +213,7 @@ def test_a_plant_server_restart_is_an_outage_and_the_service_reconnects(tmp_path
         return m
 
     m = asyncio.run(asyncio.wait_for(main(), BOUND_S))
-    from twin.service import StateStore
-
-    st = StateStore(sc.service.state_store)
-    kinds = [e[1] for e in st.events(sc.name)]
-    st.close()
+    kinds = [e[1] for e in _stored(sc)[1]]
     assert m.outages == 1 and "outage" in kinds and "reconnected" in kinds
     assert m.intervals >= 250
 
@@ -216,10 +227,7 @@ def test_values_of_bad_quality_are_bad_data(tmp_path):
     async def main():
         r = Running(sc, df, _columns(sc, df))
         await r.start_plant()
-        await r.start_service()
-        await r.play(1, len(df), bad={"power": bad["power"][1:]})
-        await _until(lambda: r.mills[0].intervals >= 150, 60)
-        m = r.mills[0]
+        m = await r.serve_rows(150, bad={"power": bad["power"][1:]})
         await r.close()
         return m
 
@@ -250,11 +258,7 @@ def test_a_tag_that_disappears_closes_its_intervals_as_gaps(tmp_path):
         return m
 
     m = asyncio.run(asyncio.wait_for(main(), BOUND_S))
-    from twin.service import StateStore
-
-    st = StateStore(sc.service.state_store)
-    ev = st.events(sc.name)
-    st.close()
+    ev = _stored(sc)[1]
     assert any(k == "tag_stale" and d == "sound" for _, k, d in ev), ev
     assert m.cleaner.counts["sound"]["gap"] >= 100 and m.intervals >= 220
 
@@ -330,13 +334,10 @@ def test_sigterm_saves_the_state_and_a_restart_resumes_it(tmp_path):
         return n_stop
 
     n_stop = asyncio.run(asyncio.wait_for(main(), BOUND_S))
-    from twin.service import StateStore
-
-    st = StateStore(db)
-    kinds = [e[1] for e in st.events(sc.name)]
-    a2 = st.advice(sc.name)
-    st.close()
+    a2, ev = _stored(sc)
+    kinds = [e[1] for e in ev]
     assert n_stop >= 150 and kinds.count("stopped_cleanly") == 2 and "resumed" in kinds
+    # as the uninterrupted comparison: at most the replay's last two advisories not yet out (420 rows: 28)
     assert _same(a1, a2) >= len(a1) - 2 >= 24
 
 
@@ -423,9 +424,7 @@ def test_a_secure_channel_connects_with_the_trusted_certificate_and_refuses_anot
                              mode=getattr(ua.MessageSecurityMode, mode))
         with pytest.raises(Exception):
             await c.connect()
-        await r.start_service()                                   # the service's certificate is trusted
-        await r.play(1, len(df))
-        await _until(lambda: r.mills[0].intervals >= 80, 60)
+        await r.serve_rows(80)                                    # the service's certificate is trusted
         await r.close()
 
     asyncio.run(asyncio.wait_for(main(), BOUND_S))
@@ -445,9 +444,7 @@ def test_the_service_logs_in_to_a_plant_server_that_refuses_anonymous_sessions(t
         with pytest.raises(Exception):                             # anonymous: refused
             async with Client(sc.service.endpoint, timeout=4):
                 pass
-        await r.start_service()
-        await r.play(1, len(df))
-        await _until(lambda: r.mills[0].intervals >= 70, 60)
+        await r.serve_rows(70)
         await r.close()
 
     asyncio.run(asyncio.wait_for(main(), BOUND_S))
@@ -463,9 +460,7 @@ def test_the_plant_setpoint_is_written_only_when_enabled(tmp_path, enabled):
     async def main():
         r = Running(sc, df, _columns(sc, df), plant_kw={"extra": ("SpeedSetpoint",)})
         await r.start_plant()
-        await r.start_service()
-        await r.play(1, len(df))
-        await _until(lambda: r.mills[0].intervals >= 90, 60)
+        await r.serve_rows(90)
         await asyncio.sleep(0.5)
         v = await r.nodes["SpeedSetpoint"].read_value()
         adv = r.mills[0].session.latest_advice
