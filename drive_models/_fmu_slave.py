@@ -10,22 +10,6 @@ import sys
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 
-OUTPUTS = (
-    "mill_speed_rad_s", "motor_speed_rad_s", "electromagnetic_torque_N_m", "stator_current_A",
-    "electrical_power_W", "mill_power_W", "stator_frequency_Hz", "stator_voltage_V", "mill_torque_N_m",
-    "stator_copper_loss_W", "rotor_copper_loss_W", "friction_loss_W", "gear_loss_W",
-)
-OUTPUT_DESCRIPTIONS = {
-    "mill_speed_rad_s": "mill (drum) speed", "motor_speed_rad_s": "motor shaft speed",
-    "electromagnetic_torque_N_m": "motor air-gap torque", "stator_current_A": "stator current, rms per phase",
-    "electrical_power_W": "electrical power at the drive input", "mill_power_W": "power delivered to the charge",
-    "stator_frequency_Hz": "stator (converter output) frequency", "stator_voltage_V": "stator voltage, rms line-to-line",
-    "mill_torque_N_m": "charge torque at the mill", "stator_copper_loss_W": "stator copper loss",
-    "rotor_copper_loss_W": "rotor copper loss", "friction_loss_W": "motor friction and windage loss",
-    "gear_loss_W": "gearbox and ring-gear loss",
-}
-
-
 class MillDrive(Fmi2Slave):
     """A mill main drive: converter (V/f or field-oriented), induction motor (dq or reduced), gearbox, mill load.
     The seed-003 drive unless the FMU's resources carry an exported drive's parameters (drive_params.pkl)."""
@@ -38,6 +22,9 @@ class MillDrive(Fmi2Slave):
         res = self.resources
         if res and os.path.isdir(res) and res not in sys.path:
             sys.path.insert(0, res)
+        from drive_models.drive import DRIVE_OUTPUT_DESCRIPTIONS, DRIVE_OUTPUTS
+
+        self._outputs = DRIVE_OUTPUTS
         self.fidelity = 1                 # 1: dq motor, 0: reduced (steady-state) motor
         self.substep_s = 1e-3             # RK4 substep [s]
         self.initial_mill_speed_rad_s = 1.3341    # 12.74 rpm [rad/s]
@@ -48,7 +35,7 @@ class MillDrive(Fmi2Slave):
         self.filling_fraction = 0.42
         self.builtin_load = True          # True: the built-in Morrell load of the filling; False: load_torque_N_m
         self.load_torque_N_m = 0.0        # the importer's charge torque at the mill (used when builtin_load is False)
-        for name in OUTPUTS:
+        for name in DRIVE_OUTPUTS:
             setattr(self, name, 0.0)
         self._system = None
         self._x = None
@@ -68,8 +55,9 @@ class MillDrive(Fmi2Slave):
         self.register_variable(Real("load_torque_N_m", causality=Fmi2Causality.input,
                                     description="charge torque at the mill [N m], held over the step (when "
                                                 "builtin_load is false)"))
-        for name in OUTPUTS:
-            self.register_variable(Real(name, causality=Fmi2Causality.output, description=OUTPUT_DESCRIPTIONS[name]))
+        for name in DRIVE_OUTPUTS:
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        description=DRIVE_OUTPUT_DESCRIPTIONS[name]))
 
     def _build(self):
         import numpy as np
@@ -117,7 +105,7 @@ class MillDrive(Fmi2Slave):
 
     def _publish(self, t, u):
         y = self._system.output(t, self._x, u)
-        for name, v in zip(OUTPUTS, y):
+        for name, v in zip(self._outputs, y):
             setattr(self, name, float(v))
 
     def exit_initialization_mode(self):

@@ -1,6 +1,6 @@
 """``milltwin drive`` commands (registered by :func:`add_cli` into the ``milltwin`` parser).
 
-    milltwin drive export-fmu --out drive.fmu
+    milltwin drive export-fmu --out drive.fmu [--scenario S | --motor NAME | --nameplate TOML] [--source-only]
     milltwin drive simulate [--fidelity dq|reduced] [--from-rpm R0] [--to-rpm R1] [--duration S] [--out CSV]
 
 Bad input raises :class:`millbase.errors.InputError`; the ``milltwin`` main turns it into one line, status 2.
@@ -18,26 +18,69 @@ def _export(args) -> int:
     from .fmu import export_fmu
 
     system, what = None, "seed-003 mill drive"
-    if args.scenario and args.motor:
-        raise InputError("--motor", args.motor, "give --scenario or --motor, not both")
+    given = [n for n in ("scenario", "motor", "nameplate") if getattr(args, n)]
+    if len(given) > 1:
+        raise InputError(f"--{given[1]}", getattr(args, given[1]), f"give one of --scenario, --motor, --nameplate "
+                                                                   f"(--{given[0]} is given too)")
+    if args.liner_wear_state != 0.0 and given:
+        raise InputError("--liner-wear-state", args.liner_wear_state, "applies to the seed-003 drive only (a "
+                                                                      "scenario's drive has its own liner state)")
+    if args.python and args.source_only:
+        raise InputError("--source-only", True, "applies to the native FMU, not with --python")
     if args.scenario:
         if _SCENARIO_DRIVE is None:
             raise InputError("--scenario", args.scenario, "needs the twin (run it as `milltwin drive export-fmu`)")
         system, name = _SCENARIO_DRIVE(args.scenario)
         what = f"the drive of {name}"
-    elif args.motor:
+    elif args.motor or args.nameplate:
         from .drive import vf_drive
         from .drivetrain import seed003_drivetrain, seed003_load
-        from .motor import motor
+        from .motor import fit_nameplate, motor
         from .vfd import converter_for, vf_control_for
 
-        m = motor(args.motor)
+        if args.motor:
+            m = motor(args.motor)
+            what = f"motor {args.motor} on the seed-003 mill"
+        else:
+            m = fit_nameplate(_read_nameplate(args.nameplate))
+            what = f"the motor of nameplate {args.nameplate} on the seed-003 mill"
         system = vf_drive(m, seed003_drivetrain(), seed003_load(), control=vf_control_for(m),
                           converter=converter_for(m), fidelity="dq")
-        what = f"motor {args.motor} on the seed-003 mill"
-    path = export_fmu(args.out, system=system)
-    print(f"wrote {path} (FMI 2.0 co-simulation, {what})")
+    path = export_fmu(args.out, system=system, native=not args.python, liner_wear_state=args.liner_wear_state,
+                      source_only=args.source_only)
+    kind = ("Python slave (pythonfmu)" if args.python else
+            "native C, sources only" if args.source_only else "native C, sources included")
+    print(f"wrote {path} (FMI 2.0 co-simulation, {kind}; {what})")
     return 0
+
+
+def _read_nameplate(path):
+    """A motor nameplate from a TOML file: the fields of :class:`drive_models.motor.Nameplate`, at the top
+    level or under ``[nameplate]`` or ``[drive.nameplate]`` as in a scenario."""
+    import dataclasses
+    import tomllib
+
+    from millbase.errors import InputError
+    from .motor import Nameplate
+
+    try:
+        with open(path, "rb") as fh:
+            d = tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError("--nameplate", path, "file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("--nameplate", path, f"is not valid TOML ({exc})") from None
+    d = d.get("drive", d)
+    d = d.get("nameplate", d)
+    fields = dataclasses.fields(Nameplate)
+    known = {f.name for f in fields}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise InputError(f"nameplate.{unknown[0]}", d[unknown[0]], f"is not a nameplate field ({', '.join(sorted(known))})")
+    missing = [f.name for f in fields if f.default is dataclasses.MISSING and f.name not in d]
+    if missing:
+        raise InputError(f"nameplate.{missing[0]}", None, "is required")
+    return Nameplate(**d)
 
 
 def _simulate(args) -> int:
@@ -89,11 +132,20 @@ def add_cli(subparsers, scenario_drive=None) -> None:
     ex = dsub.add_parser("export-fmu", help="build the drive as an FMI 2.0 co-simulation FMU",
                          formatter_class=argparse.RawDescriptionHelpFormatter,
                          epilog="examples:\n  milltwin drive export-fmu --out drive.fmu\n"
-                                "  milltwin drive export-fmu --scenario scenarios/sag_9480x4880_speed_ramp.toml --out sag.fmu")
+                                "  milltwin drive export-fmu --scenario scenarios/sag_9480x4880_speed_ramp.toml --out sag.fmu\n"
+                                "  milltwin drive export-fmu --nameplate motor.toml --source-only --out drive_src.fmu")
     ex.add_argument("--out", default="drive.fmu", help="FMU file to write (default drive.fmu)")
     ex.add_argument("--scenario", default=None, help="export the drive a scenario describes ([drive]: motor or "
                                                       "nameplate, gear, mill inertia; the mill's Morrell load)")
     ex.add_argument("--motor", default=None, help="export a named motor (drive_models.motor) on the seed-003 mill")
+    ex.add_argument("--nameplate", default=None, help="export the motor fitted to a nameplate (TOML with the fields "
+                                                       "of drive_models.motor.Nameplate) on the seed-003 mill")
+    ex.add_argument("--liner-wear-state", type=float, default=0.0,
+                    help="the seed-003 mill's liner state w in [0, 1], fixed in the native FMU (default 0)")
+    ex.add_argument("--source-only", action="store_true",
+                    help="ship the C sources without a binary: the importer compiles them (FMPy can)")
+    ex.add_argument("--python", action="store_true",
+                    help="the pythonfmu FMU instead (needs Python with numpy and scipy where it runs)")
     ex.set_defaults(func=_export)
     sim = dsub.add_parser("simulate", help="a speed step of the seed-003 drive",
                           formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -39,6 +39,16 @@ DRIVE_OUTPUTS = (
 """Outputs of every drive: speeds [rad/s], torque [N m], rms stator current [A], converter output power
 [W], charge power at the mill [W], stator frequency [Hz], rms line voltage [V], charge torque [N m] and the
 loss terms of the power balance [W]."""
+DRIVE_OUTPUT_DESCRIPTIONS = {
+    "mill_speed_rad_s": "mill (drum) speed", "motor_speed_rad_s": "motor shaft speed",
+    "electromagnetic_torque_N_m": "motor air-gap torque", "stator_current_A": "stator current, rms per phase",
+    "electrical_power_W": "electrical power at the drive input", "mill_power_W": "power delivered to the charge",
+    "stator_frequency_Hz": "stator (converter output) frequency", "stator_voltage_V": "stator voltage, rms line-to-line",
+    "mill_torque_N_m": "charge torque at the mill", "stator_copper_loss_W": "stator copper loss",
+    "rotor_copper_loss_W": "rotor copper loss", "friction_loss_W": "motor friction and windage loss",
+    "gear_loss_W": "gearbox and ring-gear loss",
+}
+"""What each of :data:`DRIVE_OUTPUTS` is, in words (the FMUs' variable descriptions)."""
 
 VF_DQ_STATES = ("psi_ds_Wb", "psi_qs_Wb", "psi_dr_Wb", "psi_qr_Wb", "motor_speed_rad_s",
                 "frequency_command_rad_s", "slip_compensation_rad_s")
@@ -248,61 +258,112 @@ def foc_drive(motor: InductionMotorParams, drivetrain: DriveTrain, load: MillLoa
                     "RFOC + averaged converter + dq motor + drive train")
 
 
+def vf_reduced_guess(P: DriveParams, u, M):
+    """Start of the V/f equilibrium search: ``[motor speed, slip compensation]`` from the load torque at the
+    set speed and the rated slip (numbers or CasADi symbols, namespace ``M``)."""
+    m, d = P.motor, P.drivetrain
+    w_mill, filling = u[0], u[1]
+    T_guess = P.load.torque_N_m(w_mill, filling) / (d.gear_ratio * d.gear_efficiency)
+    return [w_mill * d.gear_ratio, m.rated_slip * m.rated_omega_e * T_guess / m.rated_torque_N_m]
+
+
+def vf_flux_guess(P: DriveParams, u, z_red, M):
+    """The dq V/f equilibrium's start ``[psi (4), motor speed, slip compensation]`` from the reduced
+    equilibrium ``z_red = [motor speed, slip compensation]``: the fluxes of the steady electrical circuit."""
+    m, d = P.motor, P.drivetrain
+    w_set = m.pole_pairs * d.gear_ratio * u[0]
+    w_e, V = vf_voltage(w_set, z_red[1], P.control, M)
+    psi = steady_state_fluxes(V, 0.0, w_e, m.pole_pairs * z_red[0], m)
+    return [psi[0], psi[1], psi[2], psi[3], z_red[0], z_red[1]]
+
+
+def foc_guess(P: DriveParams, u, M):
+    """Start of the field-oriented equilibrium search: the ideal rotor-flux-oriented steady state, all states
+    but the speed reference (which equals the motor speed)."""
+    m, d, c = P.motor, P.drivetrain, P.control
+    w_m = u[0] * d.gear_ratio
+    T_load = P.load.torque_N_m(u[0], u[1]) / (d.gear_ratio * d.gear_efficiency) + m.friction_N_m_s * w_m
+    i_d = c.flux_current_A
+    i_q = T_load / c.torque_constant_N_m_per_A
+    psi_r = m.magnetizing_H * i_d
+    sL = m.sigma * m.Ls
+    return [sL * i_d + m.magnetizing_H / m.Lr * psi_r, sL * i_q, psi_r, 0.0, w_m, i_q,
+            m.stator_resistance_ohm * i_d, m.stator_resistance_ohm * i_q, psi_r]
+
+
+def equilibrium_stages(system: IOSystem):
+    """The equilibrium search of a drive as a chain of root-finding stages, shared by :func:`equilibrium`
+    (scipy's ``fsolve``) and the native FMU (Newton in C on the same residuals).
+
+    Returns ``(stages, embed)``: each stage is ``(names, guess, residual)``: the names of its unknowns, and ``guess(u, z_prev, M) -> z0`` (the
+    previous stage's root, None for the first) and ``residual(z, u, M) -> r`` of the same length;
+    ``embed(z, u, M) -> x`` makes the last root a full state. ``u = (mill_speed_setpoint_rad_s,
+    filling_fraction)``; a switching drive's equilibrium is the averaged one with frame angle 0.
+    """
+    P: DriveParams = system.params
+    m, d = P.motor, P.drivetrain
+    avg = replace(P.converter, kind="averaged")
+    switching = P.converter.kind == "switching"
+    tail = [0.0] if switching else []
+    w_set = lambda u: m.pole_pairs * d.gear_ratio * u[0]
+    if isinstance(P.control, VfControl):
+        red = vf_drive(m, d, P.load, control=P.control, converter=avg, fidelity="reduced")
+
+        def red_res(z, u, M):
+            dx = unpack(red.updfcn(0.0, M.pack([z[0], w_set(u), z[1]]), M.pack([u[0], u[1]]), red.params))
+            return [dx[0], dx[2]]
+
+        stages = [(("motor_speed_rad_s", "slip_compensation_rad_s"), lambda u, _z, M: vf_reduced_guess(P, u, M),
+                   red_res)]
+        if tuple(system.states) == VF_REDUCED_STATES:
+            return stages, lambda z, u, M: [z[0], w_set(u), z[1]]
+        full = vf_drive(m, d, P.load, control=P.control, converter=avg)
+
+        def full_res(z, u, M):
+            x = M.pack([z[0], z[1], z[2], z[3], z[4], w_set(u), z[5]])
+            dx = unpack(full.updfcn(0.0, x, M.pack([u[0], u[1]]), full.params))
+            return [dx[i] for i in (0, 1, 2, 3, 4, 6)]
+
+        stages.append((VF_DQ_STATES[:5] + VF_DQ_STATES[6:], lambda u, z, M: vf_flux_guess(P, u, z, M), full_res))
+        return stages, lambda z, u, M: [z[0], z[1], z[2], z[3], z[4], w_set(u), z[5]] + tail
+    # the speed reference sits at the set speed; Newton on the other states
+    foc = foc_drive(m, d, P.load, control=P.control, converter=avg)
+    idx = (0, 1, 2, 3, 4, 6, 7, 8, 9)
+    w_ref = lambda u: u[0] * d.gear_ratio
+    insert = lambda z, u: list(z[:5]) + [w_ref(u)] + list(z[5:])
+
+    def foc_res(z, u, M):
+        dx = unpack(foc.updfcn(0.0, M.pack(insert(z, u)), M.pack([u[0], u[1]]), foc.params))
+        return [dx[i] for i in idx]
+
+    return [(tuple(FOC_STATES[i] for i in idx), lambda u, _z, M: foc_guess(P, u, M), foc_res)], lambda z, u, M: insert(z, u) + tail
+
+
 def equilibrium(system: IOSystem, u) -> np.ndarray:
-    """Steady state of a drive at constant input ``u = (mill_speed_setpoint_rad_s, filling_fraction)``.
+    """Steady state of a drive at constant input ``u = (mill_speed_setpoint_rad_s, filling_fraction)``
+    (the stages of :func:`equilibrium_stages`, each solved by scipy's ``fsolve``).
 
     For switching drives the averaged equilibrium is returned with frame angle 0.
     """
     from scipy.optimize import fsolve
 
-    P: DriveParams = system.params
-    m, d = P.motor, P.drivetrain
-    u = np.asarray(u, dtype=float)
-    w_mill = float(u[0])
-    if isinstance(P.control, VfControl):
-        red = vf_drive(m, d, P.load, control=P.control, converter=replace(P.converter, kind="averaged"),
-                       fidelity="reduced")
-        w_set = m.pole_pairs * d.gear_ratio * w_mill
-        T_guess = float(P.load.torque_N_m(w_mill, u[1])) / (d.gear_ratio * d.gear_efficiency)
-        s_guess = m.rated_slip * m.rated_omega_e * T_guess / m.rated_torque_N_m
-        f_red = lambda z: red.updfcn(0.0, np.array([z[0], w_set, z[1]]), u, red.params)[[0, 2]]
-        z0 = [w_mill * d.gear_ratio, s_guess]
-        xr, info, ier, _ = fsolve(f_red, z0, xtol=1e-13, full_output=True)
-        # xtol 1e-13 is often below what the residual's rounding allows (small motors): accept the point
-        # when the residual fell by 1e-9 of its start, refuse it otherwise
-        r0, r = float(np.max(np.abs(f_red(z0)))), float(np.max(np.abs(info["fvec"])))
-        if ier != 1 and not r <= 1e-9 * max(r0, 1e-300):
-            raise SimulationError(f"drive equilibrium at {w_mill:g} rad/s not found: residual {r:.3g} (start {r0:.3g})")
-        x_red = np.array([xr[0], w_set, xr[1]])
-        if tuple(system.states) == VF_REDUCED_STATES:
-            return x_red
-        w_e, V = vf_voltage(w_set, xr[1], P.control, ns(0.0))
-        psi = steady_state_fluxes(V, 0.0, w_e, m.pole_pairs * xr[0], m)
-        x = np.concatenate([psi, x_red])
-        avg = vf_drive(m, d, P.load, control=P.control, converter=replace(P.converter, kind="averaged"))
-        x = fsolve(lambda z: avg.updfcn(0.0, np.concatenate([z[:5], [w_set], z[5:]]), u, avg.params)[[0, 1, 2, 3, 4, 6]],
-                   np.delete(x, 5), xtol=1e-13)
-        x = np.concatenate([x[:5], [w_set], x[5:]])
-        return np.concatenate([x, [0.0]]) if P.converter.kind == "switching" else x
-    # FOC: guess from the ideal field-oriented steady state, polish with Newton
-    c: FocControl = P.control
-    w_m = w_mill * d.gear_ratio
-    T_load = float(P.load.torque_N_m(w_mill, u[1])) / (d.gear_ratio * d.gear_efficiency) + m.friction_N_m_s * w_m
-    i_d = c.flux_current_A
-    i_q = T_load / c.torque_constant_N_m_per_A
-    psi_r = m.magnetizing_H * i_d
-    w_sl = m.magnetizing_H * i_q * m.rotor_resistance_ohm / (m.Lr * psi_r)
-    w_e = m.pole_pairs * w_m + w_sl
-    sL = m.sigma * m.Ls
-    psi_ds = sL * i_d + m.magnetizing_H / m.Lr * psi_r
-    psi_qs = sL * i_q
-    x0 = np.array([psi_ds, psi_qs, psi_r, 0.0, w_m, w_m, i_q,
-                   m.stator_resistance_ohm * i_d, m.stator_resistance_ohm * i_q, psi_r])
-    avg = foc_drive(m, d, P.load, control=c, converter=replace(P.converter, kind="averaged"))
-    idx = [0, 1, 2, 3, 4, 6, 7, 8, 9]
-    z = fsolve(lambda z: avg.updfcn(0.0, np.insert(z, 5, w_m), u, avg.params)[idx], x0[idx], xtol=1e-13)
-    x = np.insert(z, 5, w_m)
-    return np.concatenate([x, [0.0]]) if P.converter.kind == "switching" else x
+    M = ns(0.0)
+    u = [float(v) for v in np.asarray(u, dtype=float)]
+    stages, embed = equilibrium_stages(system)
+    z = None
+    for k, (_names, guess, residual) in enumerate(stages):
+        z0 = [float(v) for v in guess(u, z, M)]
+        f = lambda zz: np.asarray(residual(list(zz), u, M), dtype=float)
+        z, info, ier, _ = fsolve(f, z0, xtol=1e-13, full_output=True)
+        if k == 0 and isinstance(system.params.control, VfControl):
+            # xtol 1e-13 is often below what the residual's rounding allows (small motors): accept the point
+            # when the residual fell by 1e-9 of its start, refuse it otherwise
+            r0, r = float(np.max(np.abs(f(z0)))), float(np.max(np.abs(info["fvec"])))
+            if ier != 1 and not r <= 1e-9 * max(r0, 1e-300):
+                raise SimulationError(f"drive equilibrium at {u[0]:g} rad/s not found: residual {r:.3g} "
+                                      f"(start {r0:.3g})")
+        z = z.tolist()
+    return np.array(embed(z, u, M), dtype=float)
 
 
 def seed003_vf_drive(fidelity: str = "dq", converter: str = "averaged", liner_wear_state: float = 0.0,

@@ -1,8 +1,11 @@
-"""FMI 2.0 co-simulation export of the mill drive (pythonfmu) and FMU simulation (fmpy).
+"""FMI 2.0 co-simulation export of the mill drive and FMU simulation (fmpy).
 
-* :func:`export_fmu` packs :mod:`drive_models._fmu_slave` with copies of the ``drive_models`` and
-  ``millbase`` packages (the drive imports nothing else of milltwin) as FMU resources; pythonfmu's slave
-  puts the resources folder on ``sys.path`` so the FMU runs wherever Python 3 with numpy and scipy runs.
+* :func:`export_fmu` builds the native FMU by default (:mod:`drive_models.native_fmu`: the drive's equations
+  as compiled C, sources included; no Python on the importing machine). With ``native=False`` it packs
+  :mod:`drive_models._fmu_slave` with copies of the ``drive_models`` and ``millbase`` packages (the drive
+  imports nothing else of milltwin) as pythonfmu resources; pythonfmu's slave puts the resources folder on
+  ``sys.path`` so that FMU runs wherever Python 3 with numpy and scipy runs (kept as the reference the native
+  FMU is measured against).
 * :func:`simulate_fmu` runs an FMU with fmpy (``fmpy.simulate_fmu``) with a tabulated input signal and
   returns fmpy's structured array (first field ``time``).
 * :func:`python_reference` runs the same drive in Python exactly as the FMU steps it
@@ -29,17 +32,26 @@ DRIVE_FILE = "drive_params.pkl"
 """The exported drive's parameters in the FMU's resources (absent: the seed-003 drive)."""
 
 
-def export_fmu(out: str | Path = "drive.fmu", system=None) -> Path:
+def export_fmu(out: str | Path = "drive.fmu", system=None, *, native: bool = True, liner_wear_state: float = 0.0,
+               source_only: bool = False) -> Path:
     """Build the drive FMU (FMI 2.0 co-simulation) and return its path.
 
     Parameters
     ----------
     out : str or Path  Destination file (must end in ``.fmu``).
     system : IOSystem or None  The drive to export (a ``drive_models`` V/f or field-oriented drive, e.g. from
-        :func:`twin.drive_transient.build_drive` or a nameplate); its parameters (motor, drive train,
-        Morrell load, control, converter) travel in the FMU's resources, and the FMU builds the drive from
-        them at either fidelity. None: the seed-003 main drive.
+        :func:`twin.drive_transient.build_drive` or a nameplate), at either fidelity. None: the seed-003 main
+        drive.
+    native : bool  True: compiled C (:func:`drive_models.native_fmu.export_native_fmu`), the drive's
+        parameters and the seed-003 liner state fixed at export; False: the pythonfmu slave, which builds
+        the drive from its parameters (in the FMU's resources) and takes the liner state as a parameter.
+    liner_wear_state : float  The seed-003 drive's liner state, native FMU only [-].
+    source_only : bool  Native FMU without a binary: the importer compiles its sources.
     """
+    if native:
+        from .native_fmu import export_native_fmu
+
+        return export_native_fmu(out, system, liner_wear_state=liner_wear_state, source_only=source_only)
     out = Path(out)
     if out.suffix != ".fmu":
         raise InputError("--out", str(out), "must be a file name ending in .fmu")
@@ -177,7 +189,8 @@ def simulate_fmu(fmu_path, t_comm, setpoint_rad_s, filling=None, *, fidelity: in
         raise InputError("t_comm", "not equally spaced from 0", "communication points must be 0, h, 2h, ...")
     filling = np.full_like(t_comm, initial_filling_fraction) if filling is None else np.asarray(filling, float)
     sig = np.zeros(t_comm.size, dtype=[("time", float), ("mill_speed_setpoint_rad_s", float),
-                                      ("filling_fraction", float)])
+                                      ("filling_fraction", float), ("load_torque_N_m", float)])
+    # the built-in load: the torque input is not read (zero)
     sig["time"], sig["mill_speed_setpoint_rad_s"], sig["filling_fraction"] = t_comm, setpoint_rad_s, filling
     w0 = float(setpoint_rad_s[0]) if initial_mill_speed_rad_s is None else initial_mill_speed_rad_s
     start = {"fidelity": int(fidelity), "substep_s": substep_s, "initial_mill_speed_rad_s": w0,

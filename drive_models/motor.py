@@ -259,19 +259,25 @@ def motor_system(m: InductionMotorParams):
 
 
 def steady_state_fluxes(v_ds, v_qs, omega_e, omega_r, m: InductionMotorParams) -> np.ndarray:
-    """Equilibrium of :func:`electrical_rhs` in the synchronous frame (a 4x4 linear solve) [Wb]."""
+    """Equilibrium of :func:`electrical_rhs` in the synchronous frame (a 4x4 linear solve) [Wb]; CasADi
+    symbols give a symbolic solve."""
     Ls, Lr, Lm = m.Ls, m.Lr, m.magnetizing_H
     D = Ls * Lr - Lm * Lm
     Rs, Rr = m.stator_resistance_ohm, m.rotor_resistance_ohm
     w_sl = omega_e - omega_r
     # d psi/dt = A psi + b = 0
-    A = np.array([
+    rows = [
         [-Rs * Lr / D, omega_e, Rs * Lm / D, 0.0],
         [-omega_e, -Rs * Lr / D, 0.0, Rs * Lm / D],
         [Rr * Lm / D, 0.0, -Rr * Ls / D, w_sl],
         [0.0, Rr * Lm / D, -w_sl, -Rr * Ls / D],
-    ])
-    return np.linalg.solve(A, -np.array([v_ds, v_qs, 0.0, 0.0]))
+    ]
+    if ns(v_ds, v_qs, omega_e, omega_r).symbolic:
+        import casadi as ca
+
+        x = ca.solve(ca.blockcat(rows), -ca.vertcat(v_ds, v_qs, 0.0, 0.0))
+        return [x[i] for i in range(4)]
+    return np.linalg.solve(np.array(rows), -np.array([v_ds, v_qs, 0.0, 0.0]))
 
 
 # ------------------------------------------------------------------------------------------------

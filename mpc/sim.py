@@ -124,7 +124,8 @@ class FmuDrive:
     fmu_path : path  An FMU from :func:`drive_models.fmu.export_fmu`.
     fidelity : int  1: dq motor, 0: reduced motor (the FMU's parameter).
     substep_s : float  The FMU's internal RK4 step [s].
-    liner_state : float  The FMU's liner-state parameter (fixed at instantiation).
+    liner_state : float  The FMU's liner-state parameter (fixed at instantiation); a native FMU's liner state
+        is a constant of its export, which must equal this.
     power : callable or None  ``power(speed_rad_s, holdup_kg, liner_state) -> W``: the mill model's
         net power (the surrogate table through the plant's charge model). Given, the FMU is loaded with the
         torque ``power / speed`` (its ``load_torque_N_m`` input), held over each communication step: at the
@@ -143,6 +144,10 @@ class FmuDrive:
         self.path = str(fmu_path)
         self.md = fmpy.read_model_description(self.path)
         self.unzipdir = fmpy.extract(self.path)
+        from drive_models.native_fmu import GENERATION_TOOL
+
+        self.native = self.md.generationTool == GENERATION_TOOL   # compiled C (else the pythonfmu slave)
+        self.variables = {v.name: v for v in self.md.modelVariables}
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self._cls = FMU2Slave
         self.fidelity, self.substep_s, self.liner_state = int(fidelity), float(substep_s), float(liner_state)
@@ -165,7 +170,7 @@ class FmuDrive:
         return 0.42 if self.filling is None else float(self.filling(holdup_kg))
 
     def set_liner_state(self, w: float):
-        self.liner_state = float(w)   # takes effect at the next reset (a fixed parameter of the FMU)
+        self.liner_state = float(w)   # takes effect at the next reset (a fixed parameter or constant of the FMU)
 
     def reset(self, speed_rad_s: float, holdup_kg: float):
         if self.fmu is not None:
@@ -178,9 +183,16 @@ class FmuDrive:
         vr = self.vr
         fmu.setInteger([vr["fidelity"]], [self.fidelity])
         fmu.setReal([vr["substep_s"], vr["initial_mill_speed_rad_s"], vr["initial_filling_fraction"],
-                     vr["liner_wear_state"], vr["mill_speed_setpoint_rad_s"], vr["filling_fraction"]],
-                    [self.substep_s, speed_rad_s, self._filling(holdup_kg), self.liner_state, speed_rad_s,
-                     self._filling(holdup_kg)])
+                     vr["mill_speed_setpoint_rad_s"], vr["filling_fraction"]],
+                    [self.substep_s, speed_rad_s, self._filling(holdup_kg), speed_rad_s, self._filling(holdup_kg)])
+        lw = self.variables.get("liner_wear_state")
+        if lw is not None and lw.causality == "parameter":
+            fmu.setReal([vr["liner_wear_state"]], [self.liner_state])
+        elif lw is not None and abs(float(lw.start) - self.liner_state) > 1e-9:
+            # a native FMU fixes the liner state (the mill's inertia) at export
+            raise InputError("drive.fmu", self.path, f"was exported at liner state {float(lw.start):g}, this run starts "
+                                                     f"at {self.liner_state:g}: export it at that state "
+                                                     f"(milltwin drive export-fmu --liner-wear-state)")
         if self.power is not None:
             fmu.setBoolean([vr["builtin_load"]], [False])
             fmu.setReal([vr["load_torque_N_m"]], [self._load_torque(speed_rad_s, holdup_kg)])

@@ -12,7 +12,8 @@ Drives:
   own motor and drive train (:func:`twin.drive_transient.build_drive`): drive_models' V/f drive with the
   reduced (steady-state) motor, loaded with the table's net power, integrated by CVODES over each substep.
 * ``model = "fmu"`` — :class:`mpc.FmuDrive`: the seed-003 drive FMU through fmpy (reduced motor); only for
-  the seed-003 mill, whose drive the FMU is.
+  the seed-003 mill, whose drive the FMU is. The FMU is the native one (compiled C), exported at the run's
+  liner state, or the pythonfmu one where this machine has no C compiler (the summary says which).
 
 Multi-rate: the controller acts every ``sample_time_s``; the drive and the charge advance in substeps of
 ``drive_time_step_s`` (default min(10 s, sample)); the liner state moves with the wear rate at the
@@ -204,7 +205,13 @@ def build(sc, case, t, out):
         if path is None:
             from drive_models.fmu import export_fmu
 
-            path = export_fmu(out / "drive.fmu")
+            try:   # the native FMU (compiled C) at the run's liner state
+                path = export_fmu(out / "drive.fmu", liner_wear_state=w0)
+            except InputError as exc:
+                if exc.field != "C compiler":
+                    raise
+                print("no C compiler: the drive FMU is the pythonfmu one (Python slave)")
+                path = export_fmu(out / "drive.fmu", native=False)
         # the FMU is loaded with this mill's table (its load_torque_N_m input), not its built-in Morrell load
         fP = plant.through_charge(lambda s, J, w: float(t.evaluate(schema.NET_POWER, s, J, w, extrapolation="clamp")))
         drive = mpc.FmuDrive(path, fidelity=0, substep_s=d.fmu_substep_s, liner_state=w0,
@@ -291,7 +298,8 @@ def run_closed_loop_scenario(sc, case, out, store, progress=False):
     ax[3, 0].legend(fontsize=8)
     img = rp.save(fig, out / "closed_loop.png")
     results = {"kpis": k, "controller": sc.controller.type, "estimator": sc.controller.estimator,
-               "drive": "drive FMU (fmpy)" if sc.drive.model == "fmu" else "Python reduced drive",
+               "drive": (f"drive FMU (fmpy, {'native' if drive.native else 'Python slave'})"
+                         if sc.drive.model == "fmu" else "Python reduced drive"),
                "liner_state_start": sc.liner.state, "liner_state_end": float(fr["liner_state"].iloc[-1]),
                "charge": {"ball_loading": plant.charge.ball_loading,
                           "ball_loading_meaning": "bulk volume of the ball bed / mill volume",

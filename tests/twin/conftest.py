@@ -112,13 +112,6 @@ SHORT = {
 
 
 @pytest.fixture(scope="session")
-def drive_fmu(tmp_path_factory):
-    from drive_models.fmu import export_fmu
-
-    return export_fmu(tmp_path_factory.mktemp("fmu") / "drive.fmu")
-
-
-@pytest.fixture(scope="session")
 def shipped_runs(tmp_path_factory, table_file, request):
     """Run every shipped scenario once (short horizons); returns {file name: (summary, out dir, stand_in)}."""
     from twin.runner import run
@@ -142,8 +135,6 @@ def shipped_runs(tmp_path_factory, table_file, request):
             ov["mill.table"] = str(table_file(SCENARIOS / raw["mill"]["case"], sweep))
             stand_in = True
             warnings.warn(f"{name}: table {table} not shipped yet; ran on an analytic stand-in of the same mill")
-        if raw.get("drive", {}).get("model") == "fmu":
-            ov["drive.fmu"] = str(request.getfixturevalue("drive_fmu"))
         sc = Scenario.from_toml(path, overrides=ov)
         out = tmp_path_factory.mktemp(path.stem)
         res = run(sc, out)
