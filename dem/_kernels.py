@@ -38,7 +38,8 @@ from ._mesh_kernels import MESH_SLOTS, _owns_vertex, mesh_candidates, update_pos
 # VM 2.5 us with OpenMP against 27 us with TBB (numba's default order) and 140 us with workqueue, for the
 # same 1.9 x on a compute-bound loop; two threads on lab_ball_mill_305 went from 1.11 x to 1.49 x one
 # thread. The sweep's workers are spawned, not forked (GNU OpenMP is not fork safe). A layer the user
-# chose (NUMBA_THREADING_LAYER) is kept.
+# chose (NUMBA_THREADING_LAYER) is kept. Every kernel releases the GIL (nogil), so that the threads of one
+# dask worker run sweep points at once (OpenMP and TBB accept parallel regions from several threads).
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
 
@@ -77,7 +78,7 @@ N_DIAG = 6
 COPLANAR_COS = 0.984807753012208
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _min_image(dz, length, half):
     """Axial separation [m] folded into [-L/2, L/2] (periodic slice; positions are kept in [0, L))."""
     if dz > half:
@@ -87,7 +88,7 @@ def _min_image(dz, length, half):
     return dz
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _drift(i, dt, pos, vel, zimage, pos_ref, length, half):
     """Move particle i by dt at its velocity, wrap z into the periodic slice [0, L) (counting images in
     ``zimage``), and return its squared displacement [m^2] since the last neighbour build."""
@@ -107,7 +108,7 @@ def _drift(i, dt, pos, vel, zimage, pos_ref, length, half):
     return dx * dx + dy * dy + dz * dz
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def wrap_z(pos, length, zimage):
     """Wrap z into [0, L); ``zimage`` counts the periodic images crossed (for axial mixing)."""
     for i in range(pos.shape[0]):
@@ -121,7 +122,7 @@ def wrap_z(pos, length, zimage):
             zimage[i] += int(k)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _cell(i, pos, box_half, cell_size, ncx, ncy, ncz):
     """The cell (x, y, z) of particle i; the last cell along each axis takes everything beyond it."""
     cx = min(max(int((pos[i, 0] + box_half) / cell_size), 0), ncx - 1)
@@ -130,7 +131,7 @@ def _cell(i, pos, box_half, cell_size, ncx, ncy, ncz):
     return cx, cy, cz
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _scan_items(i, xi, yi, zi, ri, q0, q1, pos, radius, length, half, skin, cell_items, out_j, k, cap):
     for q in range(q0, q1):
         j = cell_items[q]
@@ -147,7 +148,7 @@ def _scan_items(i, xi, yi, zi, ri, q0, q1, pos, radius, length, half, skin, cell
     return k
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_first, cell_items,
               zlo, zhi, out_j, k0, cap):
     """Pairs (i, j > i) closer than r_i + r_j + skin from the 27 (or fewer) cells around i; writes the
@@ -187,7 +188,7 @@ def _scan_row(i, pos, radius, length, half, skin, cell_of, cell_count, cell_firs
     return k - k0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _sort_and_carry(i, row0, row1, new_j, new_hist, old_start, old_j, old_hist, nh):
     """Sort row i (``new_j[row0:row1]``) by j and carry the contact history over from the old list."""
     # sort the row by j (deterministic order, independent of the cell layout) ...
@@ -213,7 +214,7 @@ def _sort_and_carry(i, row0, row1, new_j, new_hist, old_start, old_j, old_hist, 
                 new_hist[p, hc] = 0.0
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def build_neighbours(pos, radius, length, box_half, skin, cell_size,
                      old_start, old_j, old_hist, new_start, new_j, new_hist,
                      cell_of, cell_count, cell_first, cell_items, blocks=0):
@@ -329,7 +330,7 @@ def build_neighbours(pos, radius, length, box_half, skin, cell_size,
     return k
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _normal_tangential(law, delta, rstar, mstar, ystar, gstar, kn_lin, kt_lin, cn, ct):
     """Return (normal force per overlap kn, gamma_n, tangential stiffness kt, gamma_t). ``cn``, ``ct``:
     the dashpot coefficients of ``damping_coefficients`` (gamma = c sqrt(m* sqrt(R* d)) for Hertz,
@@ -360,7 +361,7 @@ def damping_coefficients(law, ystar, gstar, cdamp, kn_lin, kt_lin):
     return np.ascontiguousarray(np.stack([cn, ct]), np.float64)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
              ystar, gstar, kn_lin, kt_lin, cn, ct, mu, mu_r, ieff, dt, h0, h1, h2):
     """Forces of one contact. n points from the partner to particle i; vr is the velocity of i
@@ -440,7 +441,7 @@ def _contact(law, delta, nx, ny, nz, vrx, vry, vrz, wrx, wry, wrz, rstar, mstar,
             h0, h1, h2)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _record_collision(spec, class_spec, spec_par, ptype, e_n, e_t, mass_ref, cls_ref):
     """Add one finished contact to the spectra (``spec_par``: log10 of the lowest energy [J], bins per
     decade, log10 of the lowest specific energy [J/kg], record flag). ``class_spec[c, q, b]`` holds count
@@ -477,7 +478,7 @@ G_IN = 27      # rows of the gathered contact inputs (see _pair_forces)
 G_OUT = 16     # rows of the contact results
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt):
     """Particle–particle contacts ``0:m`` from the gathered columns of ``g_in`` (flat, row r of contact c
     at r * G_ROW + c: a constant row length lets the compiler see that the rows do not overlap, which
@@ -551,7 +552,7 @@ def _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt):
         g_out[15 * G_ROW + c] = delta / rmin
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length, nb_start, nb_j, nb_hist,
                  law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, dt, want_energy, spec, class_spec, spec_par,
                  F, C, cand, g_in, g_out):
@@ -690,7 +691,7 @@ def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, l
     return n_pp, max_ov, e_el
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _finnie(vrx, vry, vrz, vn, fx, fy, fz, finnie_k):
     """Finnie's integrand (v . r) |F| f(alpha) of an approaching wall contact (seed 000 eq. 7: only the
     approach phase wears), alpha the impact angle from the surface plane, f(alpha) = 2 sin a cos a - 6/K sin^2 a
@@ -706,7 +707,7 @@ def _finnie(vrx, vry, vrz, vn, fx, fy, fz, finnie_k):
     return -vn * fmag * f_alpha
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh,
                   law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, liner_mat,
                   seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin, r_inner_min,
@@ -925,7 +926,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
     return torque_drum, n_pw, max_ov, e_el
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _mesh_forces(lo, hi, th, mk, pos, vel, omg, radius, mass, inertia, mat, kind, cls, nh,
                  law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, finnie_k, dt, want_energy, spec, class_spec,
                  spec_par, F, C, max_ov, e_el):
@@ -1064,7 +1065,7 @@ TILE = 256
 TILE_THREADS = 1024
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def plan_blocks(nb_start, nb_j, wall_seg, bounds, remote_idx):
     """Split the particles into ``bounds.shape[0] - 1`` blocks of consecutive particles with equal
     estimated work (list pairs, plus 4 for a particle that touched the liner last step: a half list gives
@@ -1109,7 +1110,7 @@ def plan_blocks(nb_start, nb_j, wall_seg, bounds, remote_idx):
     return m
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _finish(i, fx, fy, fz, tx, ty, tz, cc, mass, gravity, force, torque, coord, free_steps, inv_mass,
             inv_inertia, kick_half_dt, drift_dt, pos, vel, omg, zimage, pos_ref, length, half):
     """Store particle i's total force and torque (contacts fx .. tz, plus m ``gravity``) and contact count cc;
@@ -1144,7 +1145,7 @@ def _finish(i, fx, fy, fz, tx, ty, tz, cc, mass, gravity, force, torque, coord, 
     return d2
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                    nb_start, nb_j, nb_hist,
                    law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r,
@@ -1294,7 +1295,7 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
                 diag[D_DISP2] = disp_buf[q]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _kick(i, vel, omg, force, torque, inv_mass, inv_inertia, half_dt):
     """Half kick of particle i: velocity and spin by half_dt x force / mass and torque / inertia."""
     a = half_dt * inv_mass[i]
@@ -1307,13 +1308,13 @@ def _kick(i, vel, omg, force, torque, inv_mass, inv_inertia, half_dt):
     omg[i, 2] += b * torque[i, 2]
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def kick(vel, omg, force, torque, inv_mass, inv_inertia, half_dt):
     for i in prange(vel.shape[0]):
         _kick(i, vel, omg, force, torque, inv_mass, inv_inertia, half_dt)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def drift(pos, vel, dt, length, zimage):
     for i in range(pos.shape[0]):
         pos[i, 0] += dt * vel[i, 0]
@@ -1322,7 +1323,7 @@ def drift(pos, vel, dt, length, zimage):
     wrap_z(pos, length, zimage)
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def kick_drift(pos, vel, omg, force, torque, inv_mass, inv_inertia, half_dt, dt, length, zimage, pos_ref,
                disp2):
     """First half kick, drift and periodic wrap in one parallel pass over the particles; returns the
@@ -1340,7 +1341,7 @@ def kick_drift(pos, vel, omg, force, torque, inv_mass, inv_inertia, half_dt, dt,
     return m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def bin_segments(seg_a, seg_b, nbins, margin_rad):
     """Angular bins over [0, 2 pi) of the drum frame; each lists the segments whose angular span,
     widened by ``margin_rad``, overlaps it. Returns (bin_start, bin_items)."""
@@ -1380,7 +1381,7 @@ def bin_segments(seg_a, seg_b, nbins, margin_rad):
     return bin_start, items
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def kinetic_energy(vel, omg, mass, inertia):
     e = 0.0
     for i in prange(vel.shape[0]):
@@ -1389,7 +1390,7 @@ def kinetic_energy(vel, omg, mass, inertia):
     return e
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def sample_charge(pos, vel, mass, free_steps, free_min_steps, r_annulus_in, r_annulus_out, angle_hist,
                   omega_drum, omega_tol, phi_prev, phi_turned):
     """Accumulate the angular histogram of particles in the outer annulus (angle CCW from the
@@ -1447,7 +1448,7 @@ def sample_charge(pos, vel, mass, free_steps, free_min_steps, r_annulus_in, r_an
 N_SAMPLE_COLS = 10
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def spatial_order(pos, box_half, cell_size, ncx, ncy, ncz, key_count):
     """A permutation (new slot -> old index) that puts the particles in the order of their cells (the
     cells of build_neighbours): the longer of the axial and x cell rows slowest, then the other, then y
@@ -1476,7 +1477,7 @@ def spatial_order(pos, box_half, cell_size, ncx, ncy, ncz, key_count):
     return perm
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def remap_list(inv, old_start, old_j, old_hist, new_start, new_j, new_hist):
     """The half list (j > i, rows sorted by j) of the same pairs, with their history, after particle
     ``i`` became particle ``inv[i]``. A pair whose two particles swap order (the row is the lower
@@ -1536,7 +1537,7 @@ def remap_list(inv, old_start, old_j, old_hist, new_start, new_j, new_hist):
     return npairs
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", nogil=True, parallel=True)
 def take_list(npairs, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b, pos, pos_ref):
     """Make the freshly built list (``*_b``) the current one and remember the positions it was built at."""
     for i in prange(nb_start.shape[0]):
@@ -1552,7 +1553,7 @@ def take_list(npairs, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b, po
         pos_ref[i, 2] = pos[i, 2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
               pos, vel, omg, force, torque, radius, mass, inertia, inv_mass, inv_inertia, mat, zimage,
               pos_ref, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,

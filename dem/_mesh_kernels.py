@@ -51,7 +51,7 @@ F_FACE = 0              # feature codes: 0 face, 1..3 edges ab, bc, ca, 4..6 ver
 FRONT_TOL = 1e-12       # [m] a centre this far behind a triangle's plane is on its back side
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Closest point (qx, qy, qz) of triangle abc to p and its feature code (F_FACE, 1 + edge, 4 + vertex)."""
     abx = bx - ax
@@ -99,7 +99,7 @@ def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, F_FACE
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def closest_on_triangle_arr(p, tri):
     """Array form of :func:`closest_on_triangle` for tests: p (3,), tri (3, 3) -> (q (3,), feature)."""
     qx, qy, qz, f = closest_on_triangle(p[0], p[1], p[2], tri[0, 0], tri[0, 1], tri[0, 2],
@@ -107,7 +107,7 @@ def closest_on_triangle_arr(p, tri):
     return np.array([qx, qy, qz]), f
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def update_poses(motion, angles, omega_drum, dt, pose):
     """Advance each mesh's angle by its speed over ``dt`` and write its pose: ``pose[m, 0:3]`` the rotation
     body -> lab (rows), ``pose[m, 3]`` the centre, ``pose[m, 4]`` the angular velocity vector [rad/s].
@@ -139,17 +139,17 @@ def update_poses(motion, angles, omega_drum, dt, pose):
         pose[m, 4, 2] = w * z
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _owns_vertex(topo, t, vid):
     return topo[t, 4] == vid or topo[t, 5] == vid or topo[t, 6] == vid
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _owns_edge(topo, t, eid):
     return topo[t, 1] == eid or topo[t, 2] == eid or topo[t, 3] == eid
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pose, c_i, c_f):
     """The deduplicated mesh contacts of a sphere at lab position p with radius ri: writes for each
     contact k ``c_i[k] = (triangle, feature, mesh)`` and ``c_f[k] = (overlap, normal (3, lab, from the wall
@@ -260,7 +260,7 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
     return keep
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def inside_closed(points, tri, first, last):
     """For each point, True when a ray along +x from it crosses triangles ``first:last`` (a closed mesh) an
     odd number of times (Moller & Trumbore 1997, "Fast, minimum storage ray-triangle intersection"): the
@@ -302,7 +302,7 @@ def inside_closed(points, tri, first, last):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def touching(points, r, tri, topo, grid, cell_start, cell_items, pose):
     """For each point, True when a sphere of radius ``r`` there touches a mesh (as the kernel sees it)."""
     out = np.zeros(points.shape[0], np.bool_)

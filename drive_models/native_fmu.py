@@ -218,24 +218,55 @@ def _default_speed(system) -> float:
     return 1.3341 if d.name == "seed003_geared" else float(m.rated_speed_rad_s / d.gear_ratio)
 
 
+def cache_dir() -> Path:
+    """Where compiled drive libraries are kept between exports: ``$MILLTWIN_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/milltwin``, else ``~/.cache/milltwin`` (a subfolder ``fmu``)."""
+    base = os.environ.get("MILLTWIN_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "milltwin")
+    return Path(base) / "fmu"
+
+
 def compile_binary(sources, out_dir) -> Path:
-    """Compile the FMU's sources into ``out_dir/milltwin_drive<suffix>`` with the system C compiler."""
+    """Compile the FMU's sources into ``out_dir/milltwin_drive<suffix>`` with the system C compiler.
+
+    The library is kept in :func:`cache_dir` under the hash of its sources, compiler and flags, so that
+    exporting the same drive again (every closed-loop run does) copies it instead of compiling (about 2 s)."""
     import fmpy
 
     cc = _c_compiler()
     if cc is None:
         raise InputError("C compiler", "none found", "install gcc or clang (or set $CC), or export the source-only "
                                                      "FMU (--source-only) for the importer to compile")
-    _plat, suffix = _platform()
+    plat, suffix = _platform()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / f"{MODEL_IDENTIFIER}{suffix}"
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
-    srcs = sorted(str(p) for p in Path(sources).glob("*.c"))
-    cmd = [cc, "-O2", "-std=c99", "-shared", "-fPIC", f"-I{sources}", f"-I{headers}", *srcs, "-o", str(lib), "-lm"]
+    srcs = sorted(Path(sources).glob("*.c"))
+    flags = ["-O2", "-std=c99", "-shared", "-fPIC"]
+    h = hashlib.sha256(" ".join([cc, *flags, plat]).encode())
+    for f in sorted(Path(sources).iterdir()):
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    cached = cache_dir() / f"{h.hexdigest()[:24]}{suffix}"
+    digest = cached.with_name(cached.name + ".sha256")
+    if cached.is_file() and digest.is_file():
+        data = cached.read_bytes()
+        if hashlib.sha256(data).hexdigest() == digest.read_text().strip():    # else damaged: compile again
+            lib.write_bytes(data)
+            return lib
+    cmd = [cc, *flags, f"-I{sources}", f"-I{headers}", *map(str, srcs), "-o", str(lib), "-lm"]
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode != 0:
         raise RuntimeError(f"compiling the drive FMU failed ({' '.join(cmd[:2])} ...):\n{p.stderr[-3000:]}")
+    try:   # keep it for the next export; a cache that cannot be written is only slower
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        data = lib.read_bytes()
+        for target, blob in ((cached, data), (digest, hashlib.sha256(data).hexdigest().encode())):
+            part = target.with_name(f"{target.name}.{os.getpid()}.part")
+            part.write_bytes(blob)
+            part.replace(target)
+    except OSError:
+        pass
     return lib
 
 

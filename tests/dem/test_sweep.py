@@ -239,13 +239,14 @@ def test_an_existing_table_is_refused_and_overwrite_removes_stale_files(tmp_path
 
 
 def test_dask_cluster_gives_the_same_points(tmp_path):
-    """The same points through a dask.distributed LocalCluster (one in-process worker) equal the serial
-    ones exactly."""
+    """The same points through a dask.distributed LocalCluster (one in-process worker with two threads, so
+    two points run at once in one process, the kernels without the GIL) equal the serial ones exactly: no
+    state is shared between simulations."""
     distributed = pytest.importorskip("distributed")
     spec = SweepSpec.from_toml(write_sweep(tmp_path))
     pts = spec.grid_points()[:2]
     serial = run_points(spec, pts, Checkpoint(tmp_path / "a", spec.hash()))
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster:
         viadask = run_points(spec, pts, Checkpoint(tmp_path / "b", spec.hash()), scheduler=cluster.scheduler_address)
     for p in pts:

@@ -360,3 +360,24 @@ def test_native_and_python_fmus_give_the_same_closed_loop(tmp_path, py_fmu):
         if ok.any():
             scale = max(float(np.max(np.abs(y[ok]))), 1e-30)
             assert float(np.max(np.abs(x[ok] - y[ok]))) / scale < 1e-6, c
+
+
+def test_native_library_is_compiled_once_and_a_damaged_cache_is_not_used(tmp_path, monkeypatch):
+    """The compiled library is kept under the hash of its sources: a second export of the same drive copies
+    it (the same bytes), and a cached library whose checksum no longer matches is compiled again."""
+    monkeypatch.setenv("MILLTWIN_CACHE_DIR", str(tmp_path / "cache"))
+    from drive_models.native_fmu import cache_dir
+
+    a = export_fmu(tmp_path / "a.fmu")
+    (lib,) = cache_dir().glob("*.so")
+    lib_a = next(n for n in zipfile.ZipFile(a).namelist() if n.startswith("binaries/"))
+    b = export_fmu(tmp_path / "b.fmu")
+    assert zipfile.ZipFile(a).read(lib_a) == zipfile.ZipFile(b).read(lib_a) == lib.read_bytes()
+    lib.write_bytes(b"not a library")
+    c = export_fmu(tmp_path / "c.fmu")
+    assert zipfile.ZipFile(c).read(lib_a) == zipfile.ZipFile(a).read(lib_a)
+    t, sp = _profile()
+    r = simulate_fmu(c, t[:101], sp[:101], fidelity=0, initial_mill_speed_rad_s=12.74 * RPM)
+    y, names = python_reference(t[:101], sp[:101], fidelity=0, initial_mill_speed_rad_s=12.74 * RPM)
+    k = names.index("mill_speed_rad_s")
+    assert np.max(np.abs(r["mill_speed_rad_s"] - y[:, k])) / np.max(y[:, k]) < 1e-6     # the recompiled one runs
