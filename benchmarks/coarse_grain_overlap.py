@@ -16,9 +16,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-import dem  # noqa: E402
-from dem import simulate  # noqa: E402
-from millbase.errors import SimulationError  # noqa: E402
+from milltwin import dem  # noqa: E402
+from milltwin.dem import simulate  # noqa: E402
+from milltwin.millbase.errors import SimulationError  # noqa: E402
 from profile_campaign import campaign_case  # noqa: E402
 from profile_shape import machine  # noqa: E402
 

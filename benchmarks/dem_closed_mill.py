@@ -53,10 +53,10 @@ def run_liggghts() -> dict:
 
 
 def run_milltwin(walls: str, positions_csv: Path) -> dict:
-    from dem import MillCase, simulate
-    from dem.case import WearSettings
-    from dem.simulation import Simulation
-    from millbase.inputs import read_toml
+    from milltwin.dem import MillCase, simulate
+    from milltwin.dem.case import WearSettings
+    from milltwin.dem.simulation import Simulation
+    from milltwin.millbase.inputs import read_toml
 
     d = read_toml(ROOT / "scenarios" / "cases" / "lab_ball_mill_305.toml", "case")
     d["mill"]["end_walls"] = "flat"
@@ -78,7 +78,7 @@ def run_milltwin(walls: str, positions_csv: Path) -> dict:
     if walls == "mesh":
         import numpy as np
 
-        from dem.liner import REGION_NAMES
+        from milltwin.dem.liner import REGION_NAMES
 
         # the extruded liner's triangles come in pairs per polyline segment (dem.mesh.extruded_profile)
         tri = r.mesh_triangles

@@ -27,9 +27,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _machine as machine  # noqa: E402
 
-from dem import MillCase, simulate  # noqa: E402
-from dem.coarse_grain import coarse_grain  # noqa: E402
-from dem.liner import REGION_SHELL  # noqa: E402
+from milltwin.dem import MillCase, simulate  # noqa: E402
+from milltwin.dem.coarse_grain import coarse_grain  # noqa: E402
+from milltwin.dem.liner import REGION_SHELL  # noqa: E402
 
 
 def sag_slice(quick=False) -> MillCase:

@@ -17,7 +17,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dem import MillCase, Simulation  # noqa: E402
+from milltwin.dem import MillCase, Simulation  # noqa: E402
 
 
 def case_with(n_target):

@@ -55,7 +55,7 @@ def milltwin_worker(mode, threads, walls="polyline"):
 
     import numba
 
-    from dem import MillCase, Simulation, simulate
+    from milltwin.dem import MillCase, Simulation, simulate
 
     settle, spin, meas = MODES[mode]
     case = MillCase.from_toml(ROOT / "scenarios" / "cases" / "lab_ball_mill_305.toml")

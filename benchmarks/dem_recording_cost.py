@@ -19,8 +19,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _machine as machine  # noqa: E402
 
-from dem import MillCase, Simulation  # noqa: E402
-from dem.case import SpectraSettings, WearSettings  # noqa: E402
+from milltwin.dem import MillCase, Simulation  # noqa: E402
+from milltwin.dem.case import SpectraSettings, WearSettings  # noqa: E402
 
 
 def timed(case, n_steps):

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from dem import MillCase, simulate  # noqa: E402
+from milltwin.dem import MillCase, simulate  # noqa: E402
 import _machine  # noqa: E402
 
 CASES = {

@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
-from dem import Simulation  # noqa: E402
+from milltwin.dem import Simulation  # noqa: E402
 from dem_coarse_grain import sag_slice  # noqa: E402
 
 

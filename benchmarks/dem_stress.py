@@ -37,8 +37,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
-from dem import MillCase, simulate  # noqa: E402
-from millbase.errors import SimulationError  # noqa: E402
+from milltwin.dem import MillCase, simulate  # noqa: E402
+from milltwin.millbase.errors import SimulationError  # noqa: E402
 
 ENERGY_FACTOR = 10.0
 CAUSES = ("overlap", "non-finite", "left the drum")

@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dem import MillCase, Simulation  # noqa: E402
+from milltwin.dem import MillCase, Simulation  # noqa: E402
 
 
 def rate(case, threads, steps):

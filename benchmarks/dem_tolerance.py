@@ -24,9 +24,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _machine as machine  # noqa: E402
 
-from dem import MillCase, simulate  # noqa: E402
-from dem import tolerance as T  # noqa: E402
-from dem.simulation import choose_time_step  # noqa: E402
+from milltwin.dem import MillCase, simulate  # noqa: E402
+from milltwin.dem import tolerance as T  # noqa: E402
+from milltwin.dem.simulation import choose_time_step  # noqa: E402
 
 TIERS = [0.02, 0.05, 0.10]
 VARIANTS = [("time_step_factor", 2.0), ("time_step_factor", 4.0), ("skin_factor", 0.1), ("skin_factor", 0.4),

@@ -25,8 +25,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
-from dem import MillCase, simulate  # noqa: E402
-from dem.case import WearSettings  # noqa: E402
+from milltwin.dem import MillCase, simulate  # noqa: E402
+from milltwin.dem.case import WearSettings  # noqa: E402
 
 WEAR = WearSettings(models=("archard", "finnie"), archard_k_m3_per_J=3e-6, liner_hardness_HV=500.0)
 CASES = ROOT / "scenarios" / "cases"

@@ -31,8 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _machine as machine  # noqa: E402
 
-from drive_models.drive import equilibrium, seed003_vf_drive  # noqa: E402
-from drive_models.system import simulate, simulate_fixed_step  # noqa: E402
+from milltwin.drive_models.drive import equilibrium, seed003_vf_drive  # noqa: E402
+from milltwin.drive_models.system import simulate, simulate_fixed_step  # noqa: E402
 
 RPM = 2 * math.pi / 60
 W0, W1 = 12.74 * RPM, 13.69 * RPM

@@ -39,7 +39,7 @@ class _FmuTimer:
     """Wall time spent inside :class:`mpc.FmuDrive` (reset and advance)."""
 
     def __init__(self):
-        import mpc
+        from milltwin import mpc
 
         self.cls, self.total = mpc.FmuDrive, 0.0
         self.saved = {n: getattr(self.cls, n) for n in ("reset", "advance")}
@@ -61,8 +61,8 @@ class _FmuTimer:
 
 
 def closed_loop(fmu, duration_h, work):
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     over = {"drive.fmu": str(fmu), "horizon.duration_h": duration_h}
     if duration_h < 1.0:   # the hardness step at 0.3 x the hour
@@ -79,7 +79,7 @@ def closed_loop(fmu, duration_h, work):
 
 
 def drive_alone(fmu, t_end):
-    from drive_models.fmu import simulate_fmu
+    from milltwin.drive_models.fmu import simulate_fmu
 
     t = np.round(np.arange(0.0, t_end + 1e-9, 0.1), 10)
     sp = np.where(t < 0.5, 12.74, 13.69) * RPM
@@ -107,7 +107,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3, help="runs of each (median; default 3)")
     ap.add_argument("--out", default=None, help="Markdown report (default benchmarks/fmu_speed.md; none with --quick)")
     a = ap.parse_args(argv)
-    from drive_models.fmu import export_fmu
+    from milltwin.drive_models.fmu import export_fmu
 
     hours, t_drive = (0.1, 6.0) if a.quick else (1.0, 60.0)
     load0 = machine.load_average()

@@ -28,11 +28,11 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 import _machine as machine  # noqa: E402
 
-from millbase.charge import ChargeModel  # noqa: E402
-from millbase.mill import MillDescription  # noqa: E402
-from mpc import (EKF, NMPC, Disturbances, EconomicSettings, FixedSpeed, MillSimulator, NMPCSettings,  # noqa: E402
+from milltwin.millbase.charge import ChargeModel  # noqa: E402
+from milltwin.millbase.mill import MillDescription  # noqa: E402
+from milltwin.mpc import (EKF, NMPC, Disturbances, EconomicSettings, FixedSpeed, MillSimulator, NMPCSettings,  # noqa: E402
                  OreSettings, PISettings, PowerPI, analytic_mill_table, run_closed_loop, seed003_plant)
-from mpc.tables import AnalyticMill  # noqa: E402
+from milltwin.mpc.tables import AnalyticMill  # noqa: E402
 
 TRUTH = AnalyticMill(power_scale=1.03, useful_peak_speed=0.69, wear_scale=1.10)
 BAND_FILLING = (0.34, 0.46)          # charge fillings at the ends of the standard soft band of the holdup

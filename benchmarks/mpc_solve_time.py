@@ -32,7 +32,7 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 import _machine as machine  # noqa: E402
 
-from mpc import NMPC, NMPCSettings, analytic_mill_table  # noqa: E402
+from milltwin.mpc import NMPC, NMPCSettings, analytic_mill_table  # noqa: E402
 from mpc_8h import standard_plant  # noqa: E402
 
 DT = 30.0
@@ -101,7 +101,7 @@ def build_do_mpc(plant, N, tol):
                   - v * y0[idx.index("throughput_kg_s")])
     import math
 
-    from mpc.nmpc import NMPCSettings as _S
+    from milltwin.mpc.nmpc import NMPCSettings as _S
 
     margin = _S().constraint_margin
     T_I = lim.rated_torque_N_m * math.sqrt((lim.max_stator_current_A**2 - lim.no_load_current_A**2)

@@ -29,10 +29,10 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 import _machine as machine  # noqa: E402
 
-from mpc import (EKF, NMPC, Disturbances, MillSimulator, NMPCSettings, ReducedDrive, analytic_mill_table,  # noqa: E402
+from milltwin.mpc import (EKF, NMPC, Disturbances, MillSimulator, NMPCSettings, ReducedDrive, analytic_mill_table,  # noqa: E402
                  run_closed_loop)
-from mpc.sim import truth_plant  # noqa: E402
-from mpc.tables import AnalyticMill  # noqa: E402
+from milltwin.mpc.sim import truth_plant  # noqa: E402
+from milltwin.mpc.tables import AnalyticMill  # noqa: E402
 from mpc_8h import BAND_FILLING, standard_plant  # noqa: E402
 
 

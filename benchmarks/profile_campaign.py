@@ -26,10 +26,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import dem  # noqa: E402
-from dem.campaign import wear_campaign  # noqa: E402
-from dem.case import MillCase, WearSettings  # noqa: E402
-from dem.coarse_grain import coarse_grain  # noqa: E402
+from milltwin import dem  # noqa: E402
+from milltwin.dem.campaign import wear_campaign  # noqa: E402
+from milltwin.dem.case import MillCase, WearSettings  # noqa: E402
+from milltwin.dem.coarse_grain import coarse_grain  # noqa: E402
 
 CASE = ROOT / "scenarios" / "cases" / "sag_9480x4880_slice.toml"
 OUT = ROOT / "benchmarks" / "profile_campaign"          # l = 3; other ratios in profile_campaign_l<l>
@@ -65,7 +65,7 @@ def main():
     case = campaign_case(a.ratio, a.slice)
     out = OUT if a.ratio == 3.0 else OUT.with_name(f"profile_campaign_l{a.ratio:g}")
     if a.previous_scheme:
-        import dem.campaign as campaign_module
+        import milltwin.dem.campaign as campaign_module
 
         sys.path.insert(0, str(ROOT / "benchmarks"))
         from profile_shape import previous_evolve

@@ -51,10 +51,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import dem  # noqa: E402
-from dem.case import MillCase  # noqa: E402
-from dem.liner import REGION_LEADING, REGION_NAMES, LinerProfile  # noqa: E402
-from dem.profile_evolution import evolve_profile, lifter_geometry  # noqa: E402
+from milltwin import dem  # noqa: E402
+from milltwin.dem.case import MillCase  # noqa: E402
+from milltwin.dem.liner import REGION_LEADING, REGION_NAMES, LinerProfile  # noqa: E402
+from milltwin.dem.profile_evolution import evolve_profile, lifter_geometry  # noqa: E402
 
 CASE = ROOT / "scenarios" / "cases" / "sag_9480x4880_slice.toml"
 PREVIOUS = "80cea8a"     # the scheme before corner nodes went to the intersection of their offset segments

@@ -46,7 +46,7 @@ SEED_B_DEG = 113.0
 def main() -> int:
     from tqdm import tqdm
 
-    from dem.stress import (default_average_radius_m, liner_section, neighbour_loads, pitch_segments,
+    from milltwin.dem.stress import (default_average_radius_m, liner_section, neighbour_loads, pitch_segments,
                             record_section_loads, stress_history, write_section_vtu)
 
     stored = "--stored" in sys.argv or not CHECKPOINT.exists()

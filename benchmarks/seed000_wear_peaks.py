@@ -47,10 +47,10 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
-from dem import MillCase  # noqa: E402
-from dem.case import WearSettings  # noqa: E402
-from dem.liner import REGION_NAMES  # noqa: E402
-from dem.simulation import Simulation, plan_run, settle_and_spin_up, wear_rates_m3_s  # noqa: E402
+from milltwin.dem import MillCase  # noqa: E402
+from milltwin.dem.case import WearSettings  # noqa: E402
+from milltwin.dem.liner import REGION_NAMES  # noqa: E402
+from milltwin.dem.simulation import Simulation, plan_run, settle_and_spin_up, wear_rates_m3_s  # noqa: E402
 
 CASE = ROOT / "scenarios" / "cases" / "sag_10370x5190_slice.toml"
 OUT = ROOT / "benchmarks" / "seed000_wear_peaks"
@@ -219,7 +219,7 @@ def report(result: dict, meta: dict) -> str:
 
 def write_results(state: dict, sim: Simulation, a, out: Path) -> None:
     """Rewrite the report, its JSON and its plot from the revolutions measured so far."""
-    from dem.measure import toe_shoulder_deg
+    from milltwin.dem.measure import toe_shoulder_deg
 
     toe, shoulder = toe_shoulder_deg(state["angle_hist"])
     revs = state["revs"]

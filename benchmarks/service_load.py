@@ -30,7 +30,7 @@ SIGNALS = ["speed", "power", "feed", "load"]
 PLANT = r'''
 import asyncio, sys, math, random, datetime
 sys.path.insert(0, sys.argv[3])
-from twin.opcua_replay import plant_server, write_sample
+from milltwin.twin.opcua_replay import plant_server, write_sample
 async def main(n, port):
     from asyncua import Server
     servers = []
@@ -53,7 +53,7 @@ asyncio.run(main(int(sys.argv[1]), int(sys.argv[2])))
 
 
 def scenarios(n, port, pub, store):
-    from twin.scenario import Scenario
+    from milltwin.twin.scenario import Scenario
 
     out = []
     for i in range(n):
@@ -67,7 +67,7 @@ def scenarios(n, port, pub, store):
 
 
 async def measure(n, window_s, port, pub, store):
-    from twin import service
+    from milltwin.twin import service
 
     scs = scenarios(n, port, pub, store)
     mills = []

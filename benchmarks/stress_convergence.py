@@ -28,9 +28,9 @@ PRESSURE_PA = 1.0e6
 
 
 def main() -> int:
-    from dem import MillCase
-    from dem.liner import REGION_LEADING, REGION_SHELL
-    from dem.stress import disc_average_matrix, liner_section, von_mises
+    from milltwin.dem import MillCase
+    from milltwin.dem.liner import REGION_LEADING, REGION_SHELL
+    from milltwin.dem.stress import disc_average_matrix, liner_section, von_mises
 
     # the section takes the liner steel's own E = 2e11 Pa and nu = 0.3 ([stress] defaults)
     case = MillCase.from_toml(ROOT / "scenarios" / "cases" / "sag_10370x5190_slice.toml")

@@ -36,7 +36,7 @@ def main(argv=None):
     import numba
     from scipy.interpolate import NdBSpline, RegularGridInterpolator
 
-    from dem.surrogate import SurrogateTable
+    from milltwin.dem.surrogate import SurrogateTable
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--table", default=str(HERE.parent / "scenarios/tables/lab_ball_mill_305.npz"))

@@ -35,7 +35,7 @@ def subsets(x):
 def main(argv=None):
     import pandas as pd
 
-    from dem.sweep import Checkpoint, SweepSpec, holdout_errors, table_from_records
+    from milltwin.dem.sweep import Checkpoint, SweepSpec, holdout_errors, table_from_records
 
     ap = argparse.ArgumentParser()
     ap.add_argument("sweep")

@@ -52,7 +52,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     import distributed
 
-    from dem.sweep import Checkpoint, SweepSpec, evaluate_point, run_points
+    from milltwin.dem.sweep import Checkpoint, SweepSpec, evaluate_point, run_points
 
     work = Path(tempfile.mkdtemp(prefix="sweep_threads_"))
     f = work / "threads.sweep.toml"

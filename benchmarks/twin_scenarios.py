@@ -38,7 +38,7 @@ def _stand_in(raw, tmp):
     spec = importlib.util.spec_from_file_location("_twin_conftest", REPO / "tests" / "twin" / "conftest.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    from dem import MillCase
+    from milltwin.dem import MillCase
 
     case = MillCase.from_toml(SC / raw["mill"]["case"])
     sweep = SC / raw["mill"]["table"].replace(".npz", ".sweep.toml")
@@ -57,8 +57,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     tmp = tempfile.mkdtemp(prefix="twin_bench_")
     rows = []
@@ -76,7 +76,7 @@ def main():
                 table = f"ANALYTIC stand-in ({t} not shipped)"
         if raw.get("drive", {}).get("model") == "fmu":
             if fmu is None:
-                from drive_models.fmu import export_fmu
+                from milltwin.drive_models.fmu import export_fmu
 
                 t0 = time.perf_counter()
                 fmu = export_fmu(Path(tmp) / "drive.fmu")
@@ -113,12 +113,12 @@ def main():
 
 
 def step_study(sc, res):
-    from dem import MillCase
+    from milltwin.dem import MillCase
 
-    from twin import operating_history as oh
-    from twin.liner_life import integrate
-    from twin.runner import _economics
-    from twin.tables import load_table, mill_facts
+    from milltwin.twin import operating_history as oh
+    from milltwin.twin.liner_life import integrate
+    from milltwin.twin.runner import _economics
+    from milltwin.twin.tables import load_table, mill_facts
 
     r = res.summary["results"]
     case = MillCase.from_toml(sc.mill.case_path)

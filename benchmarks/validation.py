@@ -29,8 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from dem import MillCase  # noqa: E402
-from millbase import empirical  # noqa: E402
+from milltwin.dem import MillCase  # noqa: E402
+from milltwin.millbase import empirical  # noqa: E402
 import _machine  # noqa: E402
 
 CASES = ROOT / "scenarios" / "cases"
@@ -63,8 +63,8 @@ class Runner:
         """The run's summary; with ``blocks`` > 1 the measuring window is repeated that many times back to
         back (each ``measure_revolutions`` long) and ``rec["blocks"]`` holds each block's power and wear, so
         that the wear gets a standard error from the spread of the block means."""
-        from dem import simulate
-        from dem.simulation import Simulation, measure
+        from milltwin.dem import simulate
+        from milltwin.dem.simulation import Simulation, measure
 
         path = self.store / f"{label}.json"
         h = case.hash()
@@ -178,8 +178,8 @@ def drive_input_power_W(net_power_W: float, speed_rad_s: float) -> float:
     """Electrical input of the seed-003 main drive (drive_models: the fitted 4 MW motor under V/f, the
     0.98 gear) in steady state at mill speed ``speed_rad_s`` with a charge drawing ``net_power_W`` there
     (constant torque about that speed): the figure a plant's drive meter reads."""
-    from drive_models.drive import equilibrium, seed003_vf_drive, vf_drive
-    from drive_models.drivetrain import MillLoad
+    from milltwin.drive_models.drive import equilibrium, seed003_vf_drive, vf_drive
+    from milltwin.drive_models.drivetrain import MillLoad
 
     P = seed003_vf_drive("reduced").params
     load = MillLoad(lambda w, J: net_power_W * w / speed_rad_s)
@@ -318,7 +318,7 @@ def seed003_grid(run: Runner, quick: bool) -> tuple[list[Row], dict]:
 def seed004_coarse_grain(run: Runner, quick: bool) -> tuple[list[Row], dict]:
     sys.path.insert(0, str(BENCH))
     from dem_coarse_grain import sag_slice  # the benchmark's SAG-type slice
-    from dem.coarse_grain import coarse_grain
+    from milltwin.dem.coarse_grain import coarse_grain
 
     base = sag_slice(quick)
     # l = 3 is cheap (129 particles): measured over 10 revolutions instead of one, so that its window's noise
@@ -379,7 +379,7 @@ def seed002(run: Runner, quick: bool) -> tuple[list[Row], dict]:
     """Seed 002's wear figures on the lab mill: Archard with the paper's K = 3e-6 m^3/J (Sec. 2.2) and
     Finnie (500 HV, assumed), each case measured over ``SEED002_BLOCKS`` one-revolution blocks, so that the
     wear rate has a standard error (block means)."""
-    from dem.case import WearSettings
+    from milltwin.dem.case import WearSettings
 
     wear = WearSettings(models=("archard", "finnie"), archard_k_m3_per_J=3e-6, liner_hardness_HV=500.0)
     res = {}
@@ -651,7 +651,7 @@ def seed001_rows() -> list[Row]:
 
 
 def seed003_steel_rows() -> list[Row]:
-    from dem.wear import LINER_STEELS
+    from milltwin.dem.wear import LINER_STEELS
 
     t5 = [s for s in LINER_STEELS.values() if s.table5_name]
     paper = " > ".join(s.table5_name for s in sorted(t5, key=lambda s: -s.simulated_wear_rate_g_per_min))

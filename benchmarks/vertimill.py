@@ -32,8 +32,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
-from dem import MillCase  # noqa: E402
-from dem.simulation import Simulation, measure, plan_run, settle_and_spin_up  # noqa: E402
+from milltwin.dem import MillCase  # noqa: E402
+from milltwin.dem.simulation import Simulation, measure, plan_run, settle_and_spin_up  # noqa: E402
 
 CASE = ROOT / "scenarios" / "cases" / "vertimill_vtm1500_1to10.toml"
 SPEEDS_RPM = (87.0, 130.0, 190.0)          # seed 001 Sec. 3

@@ -31,9 +31,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
-from dem import MillCase  # noqa: E402
-from dem.mesh_campaign import mesh_wear_campaign  # noqa: E402
-from dem.simulation import Simulation, plan_run  # noqa: E402
+from milltwin.dem import MillCase  # noqa: E402
+from milltwin.dem.mesh_campaign import mesh_wear_campaign  # noqa: E402
+from milltwin.dem.simulation import Simulation, plan_run  # noqa: E402
 
 CASE = ROOT / "scenarios" / "cases" / "vertimill_vtm1500_1to10.toml"
 PLANT = {"hours": 3000.0, "base": 0.355, "intermediate": 0.67}      # seed 001 Sec. 4.3

@@ -13,13 +13,13 @@ from __future__ import annotations
 import importlib
 
 _LAZY = {
-    "MillCase": "dem.case",
-    "DemResult": "dem.result",
-    "Simulation": "dem.simulation",
-    "choose_time_step": "dem.simulation",
-    "simulate": "dem.simulation",
-    "InputError": "millbase.errors",
-    "SimulationError": "millbase.errors",
+    "MillCase": "milltwin.dem.case",
+    "DemResult": "milltwin.dem.result",
+    "Simulation": "milltwin.dem.simulation",
+    "choose_time_step": "milltwin.dem.simulation",
+    "simulate": "milltwin.dem.simulation",
+    "InputError": "milltwin.millbase.errors",
+    "SimulationError": "milltwin.millbase.errors",
 }
 
 __all__ = ["MillCase", "Simulation", "simulate", "choose_time_step", "DemResult", "InputError", "SimulationError"]
@@ -28,7 +28,7 @@ __all__ = ["MillCase", "Simulation", "simulate", "choose_time_step", "DemResult"
 def __getattr__(name):
     module = _LAZY.get(name)
     if module is None:
-        raise AttributeError(f"module 'dem' has no attribute {name!r}")
+        raise AttributeError(f"module 'milltwin.dem' has no attribute {name!r}")
     value = getattr(importlib.import_module(module), name)
     globals()[name] = value
     return value

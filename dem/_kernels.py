@@ -2,7 +2,7 @@
 
 Everything here takes only arrays and scalars (structure of arrays, explicit dtypes, preallocated
 outputs) and is compiled with ``cache=True``. Inputs are checked and converted by the Python layer in
-:mod:`dem.simulation` before any kernel runs.
+:mod:`dem.simulation` before any kernel runs. Installed as ``milltwin.dem._kernels``.
 
 Frame and conventions
 ---------------------

@@ -1,5 +1,5 @@
-"""Numba kernels of the triangle-mesh walls (:mod:`dem.mesh`): closest features, contact deduplication,
-forces, and the meshes' torque and wear.
+"""Numba kernels of the triangle-mesh walls (:mod:`dem.mesh`, installed as ``milltwin.dem._mesh_kernels``):
+closest features, contact deduplication, forces, and the meshes' torque and wear.
 
 Closest point of a triangle to a point: the Voronoi-region walk of Ericson, *Real-Time Collision Detection*
 (2005), Sec. 5.1.5, which also says which feature holds the point (a face, one of three edges, one of three

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.errors import InputError, SimulationError
+from milltwin.millbase.errors import InputError, SimulationError
 
 from .case import MillCase
 from .profile_evolution import (evolve_profile, lifter_geometry, plot_profiles_png, save_profile_csv,
@@ -66,13 +66,27 @@ def _save_resume_point(work: Path, plan: dict, step: int, sim, res, hours: float
     os.replace(tmp, work / STATE_FILE)
 
 
+def load_resume_pickle(data: bytes):
+    """A resume point's pickle, also one written before the packages moved under ``milltwin`` (its classes
+    named ``dem.simulation.Simulation`` and the like are found under ``milltwin.dem...``)."""
+    import io
+    import pickle
+
+    class _Renamed(pickle.Unpickler):
+        def find_class(self, module, name):
+            if module.split(".")[0] in ("millbase", "dem", "drive_models", "mpc", "twin"):
+                module = "milltwin." + module
+            return super().find_class(module, name)
+
+    return _Renamed(io.BytesIO(data)).load()
+
+
 def _load_resume_point(work: Path, plan: dict):
     import pickle
 
     try:
         have = json.loads((work / STATE_FILE).read_text())
-        with open(work / RESUME_FILE, "rb") as fh:
-            point = pickle.load(fh)
+        point = load_resume_pickle((work / RESUME_FILE).read_bytes())
     except (OSError, ValueError, EOFError, pickle.UnpicklingError) as exc:
         raise InputError("--resume", str(work), f"holds no usable resume point ({exc}); start again with --overwrite") from None
     diff = [k for k in plan if have.get(k) != plan[k]]

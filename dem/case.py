@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.constants import BULK_POROSITY, GRAVITY_M_S2
-from millbase.errors import InputError
-from millbase.toml_reader import REQUIRED as _REQUIRED
-from millbase.toml_reader import TomlTable
-from millbase.toml_reader import exactly_one as _exactly_one
+from milltwin.millbase.constants import BULK_POROSITY, GRAVITY_M_S2
+from milltwin.millbase.errors import InputError
+from milltwin.millbase.toml_reader import REQUIRED as _REQUIRED
+from milltwin.millbase.toml_reader import TomlTable
+from milltwin.millbase.toml_reader import exactly_one as _exactly_one
 
 from .liner import (REGION_NAMES, LinerProfile, classify_regions, lifter_profile, lifter_top_width_m,
                     polyline_problems)
@@ -409,7 +409,7 @@ class MillCase:
     # ---------------------------------------------------------------- reading
     @classmethod
     def from_toml(cls, path) -> "MillCase":
-        from millbase.inputs import read_toml
+        from milltwin.millbase.inputs import read_toml
 
         path = Path(path)
         data = read_toml(path, "case")
@@ -806,7 +806,7 @@ def _read_meshes(top, base_dir: Path, materials: dict, mat_allowed: str) -> list
 
 
 def _read_profile_csv(path, fieldname, radius_m):
-    from millbase.inputs import read_csv
+    from milltwin.millbase.inputs import read_csv
 
     df = read_csv(path, fieldname, numeric=("x_m", "y_m", "region", "lifter"))
     if not {"x_m", "y_m"} <= set(df.columns):
@@ -838,7 +838,7 @@ def _read_profile_csv(path, fieldname, radius_m):
 
 
 def _read_positions_csv(path, fieldname, profile: LinerProfile, slice_length_m):
-    from millbase.inputs import read_csv
+    from milltwin.millbase.inputs import read_csv
 
     df = read_csv(path, fieldname, numeric=("x", "y", "z", "d"))
     if len(df) == 0:

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 from .case import MillCase
 

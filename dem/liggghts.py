@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.constants import GRAVITY_M_S2
-from millbase.errors import InputError
+from milltwin.millbase.constants import GRAVITY_M_S2
+from milltwin.millbase.errors import InputError
 
 from .case import MillCase
 
@@ -201,7 +201,7 @@ def import_results(run_dir) -> dict:
     """Net power [W] (from the drum meshes' torque about the axis: P = -Tz omega, block means over the
     window), its standard error, and the Finnie wear of each mesh over the window (LIGGGHTS' k_finnie = 1
     units), per triangle and, for the liner, per region of the case's profile."""
-    from millbase.table_schema import LINER_REGIONS
+    from milltwin.millbase.table_schema import LINER_REGIONS
 
     run = Path(run_dir)
     try:

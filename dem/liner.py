@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.table_schema import LINER_REGIONS
+from milltwin.millbase.table_schema import LINER_REGIONS
 
 REGION_SHELL = 0
 REGION_LEADING = 1

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 MOTIONS = ("fixed", "drum", "rotating")
 UNITS_M = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": 0.0254, "ft": 0.3048}
@@ -465,7 +465,7 @@ def worn_mesh(mesh: WallMesh, worn_volume_m3: np.ndarray, max_step_fraction: flo
     normals renewed between them, so that the surface follows its own curvature; a triangle whose normal
     turns by more than 90° (the surface folded: worn through a part thinner than the depth) stops with a
     SimulationError naming the mesh and the triangle."""
-    from millbase.errors import SimulationError
+    from milltwin.millbase.errors import SimulationError
 
     w = np.asarray(worn_volume_m3, np.float64)
     if w.shape != (mesh.n_triangles,) or not np.all(np.isfinite(w)) or np.any(w < 0):

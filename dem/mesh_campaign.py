@@ -23,8 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.errors import InputError, SimulationError
+from milltwin.millbase.errors import InputError, SimulationError
 
+from .campaign import load_resume_pickle
 from .case import MillCase
 from .mesh import WallMesh, worn_mesh
 from .simulation import Simulation, measure, simulate
@@ -117,7 +118,7 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
     point = None
     if work.exists():
         if resume and (work / RESUME_FILE).exists():
-            point = pickle.loads((work / RESUME_FILE).read_bytes())
+            point = load_resume_pickle((work / RESUME_FILE).read_bytes())
             if point["plan"] != plan:
                 raise InputError("--resume", str(work), "was started with other settings; give the same case and "
                                  "options, or --overwrite to start again")

@@ -18,7 +18,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 _OVERWRITE_HINT = "give --overwrite to replace it whole, or another --out"
 

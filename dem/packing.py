@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 from .case import MillCase
 from .liner import LinerProfile

@@ -49,8 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.errors import InputError, SimulationError
-from dem.liner import LinerProfile, polyline_problems
+from milltwin.millbase.errors import InputError, SimulationError
+from milltwin.dem.liner import LinerProfile, polyline_problems
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.constants import BULK_POROSITY, GRAVITY_M_S2
-from millbase.errors import InputError, SimulationError
+from milltwin.millbase.constants import BULK_POROSITY, GRAVITY_M_S2
+from milltwin.millbase.errors import InputError, SimulationError
 
 from . import _kernels as K
 from . import _mesh_kernels as MK
@@ -691,7 +691,7 @@ def _mesh_results(sim, case: MillCase, n_meas: int, t_meas: float):
 
 def _reference_powers(case: MillCase, charge_mass_kg: float, filling: float, full_length: bool):
     """Morrell (1996) and Hogg–Fuerstenau (1972) net power [W] for the same mill and charge."""
-    from millbase import empirical
+    from milltwin.millbase import empirical
 
     L = case.full_length_m if full_length else case.slice_length_m
     if not 0.0 < filling < 1.0:

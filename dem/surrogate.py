@@ -47,9 +47,9 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from millbase import table_schema as schema
-from millbase.errors import InputError
-from millbase.table_schema import STANDARD_AXES  # noqa: F401  (the axes of a mill table)
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.errors import InputError
+from milltwin.millbase.table_schema import STANDARD_AXES  # noqa: F401  (the axes of a mill table)
 
 FORMAT = "milltwin-surrogate/1"
 AXIS_UNITS = {k: q.unit for k, q in schema.AXES.items()}

@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def _build(args) -> int:
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
     from .surrogate import SurrogateTable
     from .sweep import Checkpoint, SweepFile, holdout_errors, refine, run_points, run_sweep
 
@@ -104,7 +104,7 @@ def _show(args) -> int:
 def _eval(args) -> int:
     import math
 
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
     from .surrogate import SurrogateTable
 
     for name, v in (("--speed", args.speed), ("--filling", args.filling), ("--liner", args.liner)):

@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.constants import BULK_POROSITY
-from millbase import table_schema as schema
-from millbase.errors import InputError
-from millbase.mill import MillDescription
+from milltwin.millbase.constants import BULK_POROSITY
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.errors import InputError
+from milltwin.millbase.mill import MillDescription
 
 from .case import MillCase, class_count
 from .liner import REGION_NAMES, LinerProfile
@@ -50,7 +50,7 @@ def read_campaign_stress(campaign_dir) -> list:
     """A stress campaign's peak liner stress by liner state (``campaign.csv``'s ``peak_von_mises_Pa`` and,
     when the case gives an S-N curve, ``fatigue_damage_per_revolution``; :func:`dem.campaign.wear_campaign`
     with a ``[stress]`` table), as :data:`CAMPAIGN_STRESS` rows; [] for a campaign without stresses."""
-    from millbase.inputs import read_csv
+    from milltwin.millbase.inputs import read_csv
 
     f = Path(campaign_dir) / "campaign.csv"
     if not f.is_file():
@@ -72,7 +72,7 @@ def read_campaign_profiles(campaign_dir) -> dict:
     """Liner profiles of a wear campaign directory (``campaign.csv`` + ``profiles/profile_KK.csv``),
     keyed by their worn-volume fraction w (rounded to 1e-4)."""
     from .case import _read_profile_csv
-    from millbase.inputs import read_csv
+    from milltwin.millbase.inputs import read_csv
 
     d = Path(campaign_dir)
     if not (d / "campaign.csv").is_file():
@@ -100,7 +100,7 @@ def read_campaign_profiles(campaign_dir) -> dict:
 def _base_case(case_path: Path, overrides: dict) -> MillCase:
     """The base case with the sweep's ``[case_overrides]`` merged in (tables merged key by key; a
     ``charge`` table maps class names to the keys to change), validated as any case."""
-    from millbase.inputs import read_toml
+    from milltwin.millbase.inputs import read_toml
 
     if not overrides:
         return MillCase.from_toml(case_path)
@@ -370,10 +370,10 @@ class SweepFile:
     @classmethod
     def read(cls, path) -> "SweepFile":
         """Read and check a sweep file, and every point's case, before any DEM runs; nothing is run."""
-        from millbase.toml_reader import TomlTable
+        from milltwin.millbase.toml_reader import TomlTable
 
         from .case import Numerics
-        from millbase.inputs import read_toml
+        from milltwin.millbase.inputs import read_toml
 
         path = Path(path)
         data = read_toml(path, "sweep")
@@ -565,7 +565,7 @@ def evaluate_point_liggghts(spec: SweepSpec, point: tuple) -> dict:
             cmd = [eng["mpirun"], "-np", str(eng["mpirun_np"]), *cmd]
         p = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
         if p.returncode != 0:
-            from millbase.errors import SimulationError
+            from milltwin.millbase.errors import SimulationError
 
             tail = (p.stdout + p.stderr).strip().splitlines()[-3:]
             raise SimulationError(f"LIGGGHTS failed at point {point} (exit {p.returncode}): {' | '.join(tail)}")
@@ -611,7 +611,7 @@ class Checkpoint:
         (self.dir / "points").mkdir(parents=True, exist_ok=True)
         tag = self.dir / "sweep.json"
         if tag.exists():
-            from millbase.inputs import read_json
+            from milltwin.millbase.inputs import read_json
 
             have = read_json(tag, "--checkpoint", "checkpoint JSON")
             have = have.get("spec_hash") if isinstance(have, dict) else None
@@ -629,7 +629,7 @@ class Checkpoint:
         return self.dir / "points" / f"{self.key(point)}.json"
 
     def get(self, point):
-        from millbase.inputs import read_json
+        from milltwin.millbase.inputs import read_json
 
         p = self.path(point)
         if not p.exists():
@@ -755,7 +755,7 @@ def _run_local_pool(spec, todo, workers, evaluator, finish, grace_s=INTERRUPT_GR
             except queue.Empty:
                 dead = [p for p in procs if p.exitcode is not None]
                 if dead:
-                    from millbase.errors import SimulationError
+                    from milltwin.millbase.errors import SimulationError
 
                     raise SimulationError(f"sweep worker {dead[0].name} died (exit code {dead[0].exitcode}) "
                                           "with points in flight; the finished points are kept: run again to go on")

@@ -33,7 +33,7 @@ import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 from .case import MillCase
 

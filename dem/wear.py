@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 #: Pascals per Vickers hardness number: 1 HV = 1 kgf/mm^2 = 9.80665 N / 1e-6 m^2.
 PA_PER_HV = 9.80665e6

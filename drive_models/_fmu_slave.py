@@ -22,7 +22,7 @@ class MillDrive(Fmi2Slave):
         res = self.resources
         if res and os.path.isdir(res) and res not in sys.path:
             sys.path.insert(0, res)
-        from drive_models.drive import DRIVE_OUTPUT_DESCRIPTIONS, DRIVE_OUTPUTS
+        from milltwin.drive_models.drive import DRIVE_OUTPUT_DESCRIPTIONS, DRIVE_OUTPUTS
 
         self._outputs = DRIVE_OUTPUTS
         self.fidelity = 1                 # 1: dq motor, 0: reduced (steady-state) motor
@@ -62,10 +62,10 @@ class MillDrive(Fmi2Slave):
     def _build(self):
         import numpy as np
 
-        from drive_models.drive import equilibrium, seed003_vf_drive
+        from milltwin.drive_models.drive import equilibrium, seed003_vf_drive
 
-        from drive_models.drive import vf_drive
-        from drive_models.drivetrain import MillLoad
+        from milltwin.drive_models.drive import vf_drive
+        from milltwin.drive_models.drivetrain import MillLoad
 
         fid = "dq" if int(self.fidelity) == 1 else "reduced"
         params = os.path.join(self.resources or "", "drive_params.pkl")
@@ -73,7 +73,7 @@ class MillDrive(Fmi2Slave):
             # an exported drive (drive_models.fmu.export_fmu(system=...)): its own motor, train, load, control
             import pickle
 
-            from drive_models.drive import DriveParams
+            from milltwin.drive_models.drive import DriveParams
 
             with open(params, "rb") as fh:
                 d = pickle.load(fh)
@@ -91,8 +91,8 @@ class MillDrive(Fmi2Slave):
                 return morrell(speed, filling)
             return float(self.load_torque_N_m) * speed
 
-        from drive_models.drive import foc_drive
-        from drive_models.vfd import FocControl
+        from milltwin.drive_models.drive import foc_drive
+        from milltwin.drive_models.vfd import FocControl
 
         load = MillLoad(power, P.load.standstill_speed_rad_s)
         if isinstance(P.control, FocControl):         # field-oriented control runs on the dq motor
@@ -114,7 +114,7 @@ class MillDrive(Fmi2Slave):
     def do_step(self, current_time, step_size):
         import numpy as np
 
-        from drive_models.system import advance
+        from milltwin.drive_models.system import advance
 
         if self._system is None:
             self._build()

@@ -13,7 +13,7 @@ import math
 
 
 def _export(args) -> int:
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
 
     from .fmu import export_fmu
 
@@ -60,7 +60,7 @@ def _read_nameplate(path):
     import dataclasses
     import tomllib
 
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
     from .motor import Nameplate
 
     try:
@@ -86,7 +86,7 @@ def _read_nameplate(path):
 def _simulate(args) -> int:
     import numpy as np
 
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
     from .drive import equilibrium, seed003_vf_drive
     from .system import simulate
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from millbase.errors import InputError, SimulationError
+from milltwin.millbase.errors import InputError, SimulationError
 from ._math import ns, unpack
 from .drivetrain import DriveTrain, MillLoad, mechanical_rhs
 from .motor import (SQRT2, SQRT3, InductionMotorParams, currents, electrical_rhs, electromagnetic_torque,

@@ -32,7 +32,7 @@ from typing import Callable
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 from ._math import is_symbolic, ns
 
 STEEL_DENSITY_KG_M3 = 7850.0
@@ -166,7 +166,7 @@ def mill_inertia(g: MillGeometry, liner_wear_state: float = 0.0, filling_fractio
     m_liner = g.liner_density_kg_m3 * math.pi * (R_s**2 - R_i**2) * L
     I_liner = 0.5 * m_liner * (R_s**2 + R_i**2)
     I_ends = g.ends_mass_kg * g.ends_radius_of_gyration_m**2
-    from millbase.empirical import segment_half_angle_rad
+    from milltwin.millbase.empirical import segment_half_angle_rad
 
     beta = float(segment_half_angle_rad(J)) if J > 0 else 0.0
     I_charge = g.charge_bulk_density_kg_m3 * L * segment_polar_moment_m4(R_i, beta)
@@ -301,7 +301,7 @@ class MorrellPower(TabulatedPower):
     """
 
     def __init__(self, inside_diameter_m, length_m, charge_density_kg_m3, fillings=None, n_speed: int = 221):
-        from millbase.empirical import critical_speed_rad_s, morrell_net_power_W
+        from milltwin.millbase.empirical import critical_speed_rad_s, morrell_net_power_W
 
         D = _check("inside_diameter_m", inside_diameter_m, unit="m")
         L = _check("length_m", length_m, unit="m")

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 HERE = Path(__file__).resolve().parent
 SLAVE_MODULE = "milltwin_drive_fmu"
@@ -61,24 +61,26 @@ def export_fmu(out: str | Path = "drive.fmu", system=None, *, native: bool = Tru
         from pythonfmu import FmuBuilder
     except ImportError as exc:  # pragma: no cover - dependency missing
         raise InputError("pythonfmu", "not installed", "pip install 'pythonfmu>=0.6.5' to export FMUs") from exc
-    import millbase
+    from milltwin import millbase
 
     base_dir = Path(millbase.__file__).resolve().parent
     with tempfile.TemporaryDirectory(prefix="milltwin_fmu_") as tmp:
         tmp = Path(tmp)
         script = tmp / f"{SLAVE_MODULE}.py"
         shutil.copy2(HERE / "_fmu_slave.py", script)
-        proj = tmp / "project"
-        pkg = proj / "drive_models"
+        # resources/milltwin/{drive_models, millbase}: the installed package's layout, nothing of dem
+        ns = tmp / "project" / "milltwin"
+        pkg = ns / "drive_models"
         pkg.mkdir(parents=True)
+        (ns / "__init__.py").write_text('"""The mill drive and its base package, packed into the FMU\'s resources."""\n')
         for f in HERE.glob("*.py"):
             if f.name != "_fmu_slave.py":
                 shutil.copy2(f, pkg / f.name)
-        base = proj / "millbase"
+        base = ns / "millbase"
         base.mkdir()
         for f in base_dir.glob("*.py"):
             shutil.copy2(f, base / f.name)
-        files = [pkg, base]
+        files = [ns]
         if system is not None:
             import pickle
 

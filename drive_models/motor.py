@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 from ._math import ns, unpack
 
 SQRT2 = math.sqrt(2.0)

@@ -36,7 +36,7 @@ import zipfile
 from dataclasses import replace
 from pathlib import Path
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 HERE = Path(__file__).resolve().parent
 C_INTERFACE = HERE / "native" / "fmi2_drive.c"

@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 
 @dataclass
@@ -196,7 +196,7 @@ def simulate(system: IOSystem, t_span, x0, u, *, t_eval=None, method: str = "LSO
                     atol=atol, max_step=max_step, **kw)
     wall = time.perf_counter() - t0
     if not sol.success:
-        from millbase.errors import SimulationError
+        from milltwin.millbase.errors import SimulationError
 
         raise SimulationError(f"{system.name}: solve_ivp({method}) failed: {sol.message}")
     uu = np.array([np.asarray(u_fn(ti), dtype=float) for ti in sol.t]).T

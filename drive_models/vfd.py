@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 from .motor import SQRT2, SQRT3, InductionMotorParams
 
 TWO_PI_3 = 2.0 * math.pi / 3.0

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 from .nmpc import HardLimitFilter, SolveStats, _state_of
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 
 @dataclass(frozen=True)

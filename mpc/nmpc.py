@@ -36,7 +36,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 SOLVERS = ("ipopt", "sqp")
 QP_SOLVERS = ("qpoases", "osqp", "qrqp")

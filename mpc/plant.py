@@ -41,11 +41,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from millbase import table_schema as schema
-from millbase.charge import ChargeModel
-from millbase.economics import CostModel, electrical_power_W, throughput_kg_s
-from millbase.errors import InputError
-from millbase.mill import MillDescription
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.charge import ChargeModel
+from milltwin.millbase.economics import CostModel, electrical_power_W, throughput_kg_s
+from milltwin.millbase.errors import InputError
+from milltwin.millbase.mill import MillDescription
 
 
 
@@ -113,8 +113,8 @@ class DriveLimits:
         efficiency mill power / electrical power of the drive's equilibrium at ``operating_point`` =
         (mill speed [rad/s], filling [-]) (default: 75 % of the seed-003 mill's critical speed at 40 %
         filling) unless ``motor_efficiency`` is among the overrides."""
-        from drive_models.drive import equilibrium, seed003_vf_drive
-        from drive_models.motor import rated_operating_point
+        from milltwin.drive_models.drive import equilibrium, seed003_vf_drive
+        from milltwin.drive_models.motor import rated_operating_point
 
         system = seed003_vf_drive("reduced") if system is None else system
         m, d = system.params.motor, system.params.drivetrain
@@ -125,8 +125,8 @@ class DriveLimits:
             # the motor's part-load efficiency at a typical operating point, not the nameplate's, sets the
             # power the EKF reads
             if operating_point is None:
-                from millbase.empirical import critical_speed_rad_s
-                from drive_models.drivetrain import SEED003_MILL
+                from milltwin.millbase.empirical import critical_speed_rad_s
+                from milltwin.drive_models.drivetrain import SEED003_MILL
 
                 operating_point = (0.75 * float(critical_speed_rad_s(SEED003_MILL.inside_diameter_m(0.0))), 0.40)
             u_op = [float(operating_point[0]), float(operating_point[1])]

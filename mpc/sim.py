@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 
 # ------------------------------------------------------------------------------------------------ drives
@@ -59,8 +59,8 @@ class ReducedDrive:
         fP = plant.net_power_expr if power is None else power
         load_power = lambda speed, M: fP(speed / wc, M, w_sym)
         if build_system is None:
-            from drive_models.drive import seed003_vf_drive, vf_drive
-            from drive_models.drivetrain import MillLoad
+            from milltwin.drive_models.drive import seed003_vf_drive, vf_drive
+            from milltwin.drive_models.drivetrain import MillLoad
 
             P = seed003_vf_drive("reduced").params
             self.system = vf_drive(P.motor, P.drivetrain, MillLoad(load_power), control=P.control,
@@ -144,7 +144,7 @@ class FmuDrive:
         self.path = str(fmu_path)
         self.md = fmpy.read_model_description(self.path)
         self.unzipdir = fmpy.extract(self.path)
-        from drive_models.native_fmu import GENERATION_TOOL
+        from milltwin.drive_models.native_fmu import GENERATION_TOOL
 
         self.native = self.md.generationTool == GENERATION_TOOL   # compiled C (else the pythonfmu slave)
         self.variables = {v.name: v for v in self.md.modelVariables}

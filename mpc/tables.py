@@ -34,10 +34,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from dem.surrogate import STANDARD_AXES, SurrogateTable, mill_table_from_function  # noqa: F401  (re-exported)
-from millbase import table_schema as schema
-from millbase.errors import InputError
-from millbase.mill import MillDescription
+from milltwin.dem.surrogate import STANDARD_AXES, SurrogateTable, mill_table_from_function  # noqa: F401  (re-exported)
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.errors import InputError
+from milltwin.millbase.mill import MillDescription
 
 
 @dataclass(frozen=True)
@@ -79,8 +79,8 @@ class AnalyticMill:
 def seed003_mill_facts() -> dict:
     """Mill description (:class:`millbase.mill.MillDescription`, as table meta) of the seed-003 MSHTS
     5500 x 6500 mill (``drive_models.drivetrain.SEED003_MILL``)."""
-    from millbase.empirical import critical_speed_rad_s
-    from drive_models.drivetrain import SEED003_MILL, mill_inertia
+    from milltwin.millbase.empirical import critical_speed_rad_s
+    from milltwin.drive_models.drivetrain import SEED003_MILL, mill_inertia
 
     g = SEED003_MILL
     D = g.inside_diameter_m(0.0)
@@ -103,11 +103,11 @@ def analytic_mill_table(params: AnalyticMill | None = None, *, speed_grid=None, 
     speed_grid, filling_grid, liner_grid : arrays or None  Axes; defaults 0.50..1.00 step 0.025,
         0.20..0.54 step 0.02 (Morrell's charge shape is undefined at 50 % of critical above J = 0.55), 0..1 step 0.25.
     """
-    from millbase.empirical import critical_speed_rad_s, morrell_net_power_W
+    from milltwin.millbase.empirical import critical_speed_rad_s, morrell_net_power_W
 
     p = params or AnalyticMill()
     facts = seed003_mill_facts()
-    from drive_models.drivetrain import SEED003_MILL
+    from milltwin.drive_models.drivetrain import SEED003_MILL
 
     R_s = 0.5 * SEED003_MILL.shell_inside_diameter_m
     R_new = R_s - SEED003_MILL.liner_thickness_m

@@ -142,8 +142,8 @@ def test_truncated_checkpoint_point_is_named(tmp_path):
     shutil.copytree(SC / "tables/lab_ball_mill_305.checkpoint", ck)
     victim = sorted((ck / "points").glob("*.json"))[3]
     victim.write_text(victim.read_text()[:40])
-    import dem.simulation
-
+    from milltwin import dem
+    import milltwin.dem.simulation  # noqa: F401
     with pytest.MonkeyPatch.context() as mp:   # the real sweep runner reads the checkpoint; no DEM may start
         from test_fuzz_inputs import _stop
 
@@ -290,7 +290,7 @@ def test_version_flag_and_examples_in_help(capsys):
     """`milltwin --version` names the installed version; every subcommand's help ends with an example."""
     from importlib.metadata import version
 
-    from twin.cli import main
+    from milltwin.twin.cli import main
 
     with pytest.raises(SystemExit) as e:
         main(["--version"])

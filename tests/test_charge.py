@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from millbase.charge import ChargeModel
-from millbase.errors import InputError
+from milltwin.millbase.charge import ChargeModel
+from milltwin.millbase.errors import InputError
 
 # seed 003 Sec. 3.2 / Table 1 on the case's 5.332 m x 6.0 m drum: 42 % ball loading, 4 t of ore per 0.4 m
 V_MSHTS = math.pi * 5.332 ** 2 / 4 * 6.0
@@ -55,9 +55,9 @@ def test_plant_on_a_voids_table_reads_the_ball_loading_and_scales_by_mass():
     """The controller's plant on a table whose ore sits in the voids: the power at holdup M is the table's
     power at the ball loading times k(M) (exact, the spline model), the mill weight carries the balls'
     own mass plus M, and a ball loading off the table's axis is refused."""
-    import mpc
-    from dem.surrogate import SurrogateTable
-    from mpc.tables import analytic_mill_table
+    from milltwin import mpc
+    from milltwin.dem.surrogate import SurrogateTable
+    from milltwin.mpc.tables import analytic_mill_table
 
     t0 = analytic_mill_table()
     meta = dict(t0.meta, ore_in_bed_voids_kg_m3=800.0, charge_density_kg_m3=0.6 * 7800.0 + 800.0)

@@ -44,11 +44,14 @@ def _stop(*a, **k):
 
 @contextlib.contextmanager
 def no_work():
-    import dem.simulation
-    import dem.sweep
-    import drive_models.system
-    import twin.runner
-
+    from milltwin import dem
+    import milltwin.dem.simulation  # noqa: F401
+    from milltwin import dem
+    import milltwin.dem.sweep  # noqa: F401
+    from milltwin import drive_models
+    import milltwin.drive_models.system  # noqa: F401
+    from milltwin import twin
+    import milltwin.twin.runner  # noqa: F401
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(dem.simulation.Simulation, "__init__", _stop)
         mp.setattr(dem.sweep, "run_points", _stop)
@@ -73,7 +76,7 @@ def run_cli(argv):
     """(outcome, stderr lines, stdout): outcome is the exit status, "would run", "traceback" or "hang"."""
     import signal
 
-    from twin.cli import main
+    from milltwin.twin.cli import main
 
     old = signal.signal(signal.SIGALRM, _hang)
     signal.setitimer(signal.ITIMER_REAL, HANG_S)

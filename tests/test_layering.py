@@ -3,6 +3,8 @@ controller never import the DEM engine, and the bottom layer loads no numba.
 
     millbase < dem < drive_models < mpc < twin
 
+(installed as milltwin.millbase < milltwin.dem < ...; module names below are read without the prefix)
+
 Static part: every import statement of every module (top level and inside functions) is read with ``ast``.
 Run-time part: fresh interpreters import a package and report which modules ``sys.modules`` holds.
 """
@@ -23,21 +25,42 @@ DEM_ALLOWED = {"drive_models": (), "mpc": ("dem.surrogate",)}
 ENGINE = ("dem._kernels", "dem.simulation")
 
 
-def _imports(path: Path):
-    """(absolute module name, line) of every import in the file; relative imports resolved."""
-    pkg = ".".join(path.relative_to(REPO).with_suffix("").parts[:-1])
+def _short(mod: str) -> str:
+    """``milltwin.dem.surrogate`` -> ``dem.surrogate``: the layer is the name after the namespace."""
+    return mod[len("milltwin."):] if mod.startswith("milltwin.") else mod
+
+
+def _raw_imports(path: Path):
+    """(absolute module name as written, line) of every absolute import in the file."""
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             for a in node.names:
                 yield a.name, node.lineno
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            yield node.module, node.lineno
+
+
+def _imports(path: Path):
+    """(absolute module name without the milltwin prefix, line) of every import in the file; relative
+    imports resolved."""
+    pkg = ".".join(path.relative_to(REPO).with_suffix("").parts[:-1])
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield _short(a.name), node.lineno
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = pkg.split(".")[: len(pkg.split(".")) - (node.level - 1)]
                 mod = ".".join(base + ([node.module] if node.module else []))
             else:
                 mod = node.module
+            mod = _short(mod)
+            if mod == "milltwin":                # "from milltwin import dem" names a layer
+                for a in node.names:
+                    yield a.name, node.lineno
+                continue
             yield mod, node.lineno
-            for a in node.names:                 # "from dem import simulation" names a submodule
+            for a in node.names:                 # "from milltwin.dem import simulation" names a submodule
                 yield f"{mod}.{a.name}", node.lineno
 
 
@@ -73,11 +96,36 @@ def test_the_scan_sees_imports():
     assert ("dem", "millbase.errors") in found and ("drive_models", "millbase.errors") in found
 
 
+def test_every_project_import_goes_through_the_namespace():
+    """No module of the packages, the tests or the benchmarks imports ``dem``, ``mpc``, ... by its bare name:
+    installed, only ``milltwin.*`` exists, and a bare import in the checkout would load a second copy."""
+    bare = []
+    for folder in (*LAYERS, "tests", "benchmarks", "milltwin"):
+        for path in sorted((REPO / folder).rglob("*.py")):
+            for mod, line in _raw_imports(path):
+                if mod and mod.split(".")[0] in LAYERS:
+                    bare.append(f"{path.relative_to(REPO)}:{line} imports {mod}")
+    assert not bare, "\n".join(bare)
+
+
+def test_installed_names_live_under_milltwin():
+    """pyproject maps each top-level folder under the one package milltwin (no top-level dem or mpc)."""
+    import tomllib
+
+    cfg = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert cfg["package-dir"] == {"milltwin": "milltwin", **{f"milltwin.{p}": p for p in LAYERS}}
+    assert sorted(cfg["packages"]) == sorted(["milltwin", *(f"milltwin.{p}" for p in LAYERS)])
+    assert all(p.startswith("milltwin.") for p in cfg.get("package-data", {}))
+
+
 def _loaded_after(statement: str) -> set:
     code = f"import json, sys\n{statement}\nprint(json.dumps(sorted(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300,
                          check=True)
-    return set(json.loads(out.stdout.strip().splitlines()[-1]))
+    raw = json.loads(out.stdout.strip().splitlines()[-1])
+    bare = [m for m in raw if m.split(".")[0] in LAYERS]
+    assert not bare, f"bare project modules loaded (a second copy beside milltwin.*): {bare}"
+    return {_short(m) for m in raw}
 
 
 def _project(mods):
@@ -85,27 +133,30 @@ def _project(mods):
 
 
 def test_bottom_layer_loads_no_numba_and_nothing_above():
-    mods = _loaded_after("import millbase.errors, millbase.toml_reader, millbase.constants, "
-                         "millbase.table_schema, millbase.economics, millbase.mill, millbase.empirical")
+    mods = _loaded_after("import milltwin.millbase.errors, milltwin.millbase.toml_reader, milltwin.millbase.constants, "
+                         "milltwin.millbase.table_schema, milltwin.millbase.economics, milltwin.millbase.mill, "
+                         "milltwin.millbase.empirical")
     assert "numba" not in mods and "casadi" not in mods
     assert all(m.split(".")[0] == "millbase" for m in _project(mods)), _project(mods)
 
 
-@pytest.mark.parametrize("statement", ["from dem import InputError", "from dem.case import MillCase", "import dem"])
+@pytest.mark.parametrize("statement", ["from milltwin.dem import InputError", "from milltwin.dem.case import MillCase",
+                                       "import milltwin.dem"])
 def test_errors_and_case_of_dem_load_no_numba(statement):
     """The errors as the engine's package gives them, and the case reader, load no numba kernel."""
     mods = _loaded_after(statement)
     assert "numba" not in mods, _project(mods)
 
 
-@pytest.mark.parametrize("statement", ["import drive_models", "import drive_models.fmu"])
+@pytest.mark.parametrize("statement", ["import milltwin.drive_models", "import milltwin.drive_models.fmu"])
 def test_drive_loads_no_dem(statement):
     mods = _loaded_after(statement)
     assert not any(m.split(".")[0] == "dem" for m in mods), _project(mods)
     assert "numba" not in mods
 
 
-@pytest.mark.parametrize("statement", ["import mpc", "import twin.cli", "import twin.runner"])
+@pytest.mark.parametrize("statement", ["import milltwin.mpc", "import milltwin.twin.cli",
+                                       "import milltwin.twin.runner"])
 def test_controller_and_twin_load_no_engine_kernels(statement):
     """``import mpc`` (and the twin's entry points) load no DEM engine module; the table's own B-spline
     kernel (dem.surrogate) is not the engine."""
@@ -114,5 +165,25 @@ def test_controller_and_twin_load_no_engine_kernels(statement):
 
 
 def test_engine_loads_when_a_simulation_is_reached():
-    mods = _loaded_after("import dem\ndem.Simulation")
+    mods = _loaded_after("from milltwin import dem\ndem.Simulation")
     assert "dem._kernels" in mods
+
+
+def test_the_wheel_holds_one_top_level_package(tmp_path):
+    """The built wheel (what `pip install .` installs) holds milltwin/ and its metadata only, with the data
+    files the packages read (the tolerance table, the report templates, the native FMU's C interface)."""
+    import zipfile
+
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                    str(tmp_path), str(REPO)], check=True, capture_output=True, timeout=600)
+    (wheel,) = tmp_path.glob("milltwin-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    tops = {n.split("/")[0] for n in names}
+    assert {t for t in tops if not t.endswith(".dist-info")} == {"milltwin"}, tops
+    for f in ("milltwin/__init__.py", "milltwin/dem/_kernels.py", "milltwin/dem/tolerance_table.json",
+              "milltwin/twin/cli.py", "milltwin/drive_models/native/fmi2_drive.c", "milltwin/mpc/nmpc.py",
+              "milltwin/millbase/errors.py"):
+        assert f in names, f
+    assert any(n.startswith("milltwin/twin/templates/") and n.endswith(".j2") for n in names)
+    entry = next(n for n in names if n.endswith("entry_points.txt"))
+    assert "milltwin = milltwin.twin.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import validation  # noqa: E402
-from dem import MillCase  # noqa: E402
+from milltwin.dem import MillCase  # noqa: E402
 
 
 def test_parabola_peak_is_exact_for_a_parabola():

@@ -15,4 +15,4 @@ def __getattr__(name):
         from .runner import run
 
         return run
-    raise AttributeError(f"module 'twin' has no attribute {name!r}")
+    raise AttributeError(f"module 'milltwin.twin' has no attribute {name!r}")

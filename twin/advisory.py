@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 from .tables import check_speed_band, grinding_output, operating_point
 
@@ -156,7 +156,7 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
 
 def _cost_se(t, econ, s, J, w, pts, wear_rel_sd=0.0):
     """1-sigma error of the cost per tonne at speeds ``s`` (see the module docstring)."""
-    from millbase import table_schema as schema
+    from milltwin.millbase import table_schema as schema
 
     s = np.asarray(s, float)
 

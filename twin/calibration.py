@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 QUANTITIES = {"lifter_height_m": "m", "liner_volume_m3": "m^3", "liner_mass_kg": "kg"}
 
@@ -50,7 +50,7 @@ def read_measurements(path, field: str = "liner.measurements_csv") -> Measuremen
     """Liner readings of one quantity against operating hours, checked: at least 3 rows, hours in
     [0, MAX_OPERATING_H] strictly increasing, readings > 0 (heights >= 0) that fall over time (a least-
     squares trend < 0: single readings may rise by survey noise, the liner may not grow)."""
-    from millbase.inputs import read_csv
+    from milltwin.millbase.inputs import read_csv
 
     df = read_csv(path, field, numeric=("operating_h", *QUANTITIES), comment="#")
     if "operating_h" not in df:

@@ -33,12 +33,12 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _dem_run(args) -> int:
-    from dem import MillCase, simulate
-    from millbase.errors import InputError
+    from milltwin.dem import MillCase, simulate
+    from milltwin.millbase.errors import InputError
 
-    from dem.outdir import check_out, staged_dir
+    from milltwin.dem.outdir import check_out, staged_dir
 
-    from dem.simulation import plan_run
+    from milltwin.dem.simulation import plan_run
 
     if not 1 <= args.snapshots <= 1000:
         raise InputError("--snapshots", args.snapshots, "must be an integer in [1, 1000]")
@@ -49,7 +49,7 @@ def _dem_run(args) -> int:
     case = MillCase.from_toml(args.case)
     out = check_out(args.out, overwrite=args.overwrite)
     if args.tolerance is not None:
-        from dem.tolerance import for_tolerance
+        from milltwin.dem.tolerance import for_tolerance
 
         case, choice = for_tolerance(case, args.tolerance)
         case.check()
@@ -83,10 +83,10 @@ def _dem_run(args) -> int:
 
 
 def _dem_stress(args) -> int:
-    from dem import MillCase
-    from dem.outdir import check_out, staged_dir
-    from dem.stress import run_stress
-    from millbase.errors import InputError
+    from milltwin.dem import MillCase
+    from milltwin.dem.outdir import check_out, staged_dir
+    from milltwin.dem.stress import run_stress
+    from milltwin.millbase.errors import InputError
 
     if not 0 < args.revolutions <= 100:
         raise InputError("--revolutions", args.revolutions, "must be in (0, 100]")
@@ -108,9 +108,9 @@ def _dem_stress(args) -> int:
 
 
 def _dem_export(args) -> int:
-    from dem import MillCase
-    from dem.liggghts import export_case
-    from dem.outdir import check_out, staged_dir
+    from milltwin.dem import MillCase
+    from milltwin.dem.liggghts import export_case
+    from milltwin.dem.outdir import check_out, staged_dir
 
     case = MillCase.from_toml(args.case)
     out = check_out(args.out, overwrite=args.overwrite)
@@ -125,7 +125,7 @@ def _dem_import(args) -> int:
     import json
     from pathlib import Path
 
-    from dem.liggghts import import_results
+    from milltwin.dem.liggghts import import_results
 
     res = import_results(args.run_dir)
     path = Path(args.run_dir) / "result.json"
@@ -138,8 +138,8 @@ def _dem_import(args) -> int:
 
 
 def _dem_mesh_campaign(args) -> int:
-    from dem import MillCase
-    from dem.mesh_campaign import mesh_wear_campaign
+    from milltwin.dem import MillCase
+    from milltwin.dem.mesh_campaign import mesh_wear_campaign
 
     case = MillCase.from_toml(args.case)
     table = mesh_wear_campaign(case, args.mesh, args.to_fraction, args.snapshots, args.out,
@@ -153,10 +153,10 @@ def _dem_mesh_campaign(args) -> int:
 def _dem_wear_campaign(args) -> int:
     import math
 
-    from dem import MillCase
-    from millbase.errors import InputError
-    from dem.campaign import wear_campaign
-    from dem.simulation import choose_time_step, plan_run
+    from milltwin.dem import MillCase
+    from milltwin.millbase.errors import InputError
+    from milltwin.dem.campaign import wear_campaign
+    from milltwin.dem.simulation import choose_time_step, plan_run
 
     if not 0.0 < args.to_fraction < 1.0:
         raise InputError("--to-fraction", args.to_fraction, "must be in (0, 1)")
@@ -184,7 +184,7 @@ def _parse_set(items):
     """--set KEY=VALUE pairs; VALUE is read as a TOML value (number, string in quotes, array, bool)."""
     import tomllib
 
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
 
     out = {}
     for item in items or []:
@@ -199,10 +199,10 @@ def _parse_set(items):
 
 
 def _run(args) -> int:
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
-    from dem.outdir import check_out
+    from milltwin.dem.outdir import check_out
 
     if not args.quiet:                       # stages on stdout: an input error stays one line on stderr
         print(f"reading {args.scenario} and checking its inputs", flush=True)
@@ -234,10 +234,10 @@ def _opcua_play(args) -> int:
 
     import pandas as pd
 
-    from millbase.errors import InputError
-    from twin.historian import parse_times, read_export
-    from twin.opcua_replay import play, plant_server
-    from twin.scenario import Scenario
+    from milltwin.millbase.errors import InputError
+    from milltwin.twin.historian import parse_times, read_export
+    from milltwin.twin.opcua_replay import play, plant_server
+    from milltwin.twin.scenario import Scenario
 
     sc = Scenario.from_toml(args.scenario)
     if sc.kind != "plant_tracking" or sc.service is None:
@@ -269,7 +269,7 @@ def _opcua_play(args) -> int:
 
 
 def _serve(args) -> int:
-    from twin.service import main as serve_main
+    from milltwin.twin.service import main as serve_main
 
     return serve_main(args.scenario, _parse_set(args.set))
 
@@ -366,10 +366,10 @@ def build_parser() -> argparse.ArgumentParser:
     im_.add_argument("engine", choices=["liggghts"], help="the code that ran the deck")
     im_.add_argument("run_dir", help="the folder the deck ran in")
     im_.set_defaults(func=_dem_import)
-    from drive_models.cli import add_cli
+    from milltwin.drive_models.cli import add_cli
 
     add_cli(sub, scenario_drive=_scenario_drive)
-    from dem.surrogate_cli import add_cli as add_surrogate_cli
+    from milltwin.dem.surrogate_cli import add_cli as add_surrogate_cli
 
     add_surrogate_cli(sub)
     from .store_cli import add_cli as add_store_cli
@@ -380,10 +380,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _scenario_drive(path):
     """The drive a scenario's [drive] describes (dq motor), for ``milltwin drive export-fmu --scenario``."""
-    from dem import MillCase
-    from millbase.errors import InputError
-    from twin.drive_transient import build_drive
-    from twin.scenario import Scenario
+    from milltwin.dem import MillCase
+    from milltwin.millbase.errors import InputError
+    from milltwin.twin.drive_transient import build_drive
+    from milltwin.twin.scenario import Scenario
 
     sc = Scenario.from_toml(path)
     if sc.drive is None:
@@ -426,7 +426,7 @@ def _one_line(text: str) -> str:
 
 
 def main(argv=None) -> int:
-    from millbase.errors import InputError, SimulationError
+    from milltwin.millbase.errors import InputError, SimulationError
 
     args = build_parser().parse_args(argv)
     try:

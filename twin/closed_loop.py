@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from millbase import table_schema as schema
-from millbase.errors import InputError
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.errors import InputError
 
 from . import report as rp
 
@@ -33,8 +33,8 @@ def scenario_reduced_drive(scenario, case, plant, liner_state: float = 0.0):
     """:class:`mpc.ReducedDrive` with the scenario's own motor and drive train
     (:func:`twin.drive_transient.build_drive`), loaded with the table's exact spline through the plant's
     charge model."""
-    import mpc
-    from mpc.plant import sx_interpolant
+    from milltwin import mpc
+    from milltwin.mpc.plant import sx_interpolant
 
     from .drive_transient import build_drive
 
@@ -50,7 +50,7 @@ def charge_inputs(sc, t):
     ``ore.feed_trip_filling``, ``controller.filling_band``) read as holdups through the table's charge
     model (:class:`millbase.charge.ChargeModel`). On a table whose ore sits in the bed's voids a filling
     does not give the holdup: the scenario gives ``operation.ore_holdup_kg`` (and the trip and band in kg)."""
-    from millbase.charge import ChargeModel
+    from milltwin.millbase.charge import ChargeModel
 
     from .tables import mill_facts
 
@@ -121,7 +121,7 @@ def wear_scaled_table(t, k: float):
     use the calibrated rate, as the liner-life model does."""
     if k == 1.0:
         return t
-    from dem.surrogate import SurrogateTable
+    from milltwin.dem.surrogate import SurrogateTable
 
     names = [n for n in t.outputs if n in schema.WEAR_OUTPUTS]
     values = {n: (v * k if n in names else v) for n, v in t.values.items()}
@@ -132,7 +132,7 @@ def wear_scaled_table(t, k: float):
 
 def build(sc, case, t, out):
     """Plant, controller, estimator, simulator and disturbances of a closed-loop scenario."""
-    import mpc
+    from milltwin import mpc
 
     from .tables import check_speed_band, mill_facts
 
@@ -151,8 +151,8 @@ def build(sc, case, t, out):
     k0 = float(ch0.power_factor(M0))
     table_power = lambda speed, J: k0 * float(t.evaluate(schema.NET_POWER, speed / wc, J, w0, extrapolation="clamp"))
     if d.model == "fmu":
-        from drive_models.drive import seed003_vf_drive, vf_drive
-        from drive_models.drivetrain import SEED003_MILL, MillLoad
+        from milltwin.drive_models.drive import seed003_vf_drive, vf_drive
+        from milltwin.drive_models.drivetrain import SEED003_MILL, MillLoad
 
         D_fmu = SEED003_MILL.inside_diameter_m(0.0)
         if abs(facts.inside_diameter_m - D_fmu) > 0.02 * D_fmu:
@@ -203,7 +203,7 @@ def build(sc, case, t, out):
     if d.model == "fmu":
         path = d.fmu_path
         if path is None:
-            from drive_models.fmu import export_fmu
+            from milltwin.drive_models.fmu import export_fmu
 
             try:   # the native FMU (compiled C) at the run's liner state
                 path = export_fmu(out / "drive.fmu", liner_wear_state=w0)
@@ -229,7 +229,7 @@ def build(sc, case, t, out):
 def run_closed_loop_scenario(sc, case, out, store, progress=False):
     import time as _time
 
-    import mpc
+    from milltwin import mpc
 
     from .tables import load_table, mill_facts
 

@@ -24,7 +24,7 @@ import time as _time
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 
 def charge_bulk_density_kg_m3(case) -> tuple[float, float]:
@@ -38,10 +38,10 @@ def build_drive(scenario, case, fidelity: str = "dq", power=None):
 
     ``power(speed_rad_s, filling_fraction) -> W``: the load; default Morrell's net power of the case.
     """
-    from drive_models.drive import foc_drive, vf_drive
-    from drive_models.drivetrain import DriveTrain, MillGeometry, MillLoad, MorrellPower, mill_inertia
-    from drive_models.motor import Nameplate, fit_nameplate, motor
-    from drive_models.vfd import converter_for, vf_control_for
+    from milltwin.drive_models.drive import foc_drive, vf_drive
+    from milltwin.drive_models.drivetrain import DriveTrain, MillGeometry, MillLoad, MorrellPower, mill_inertia
+    from milltwin.drive_models.motor import Nameplate, fit_nameplate, motor
+    from milltwin.drive_models.vfd import converter_for, vf_control_for
 
     d = scenario.drive
     if d.motor is not None:
@@ -98,8 +98,8 @@ def run_drive_transient(scenario, case):
     """Integrate the drive over the scenario's setpoint schedule; returns (DataFrame, summary dict)."""
     import pandas as pd
 
-    from drive_models.drive import equilibrium
-    from drive_models.system import simulate
+    from milltwin.drive_models.drive import equilibrium
+    from milltwin.drive_models.system import simulate
 
     sys_, parts = build_drive(scenario, case, "dq")
     wc = case.critical_speed_rad_s

@@ -54,7 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 # signal -> required (in SI after :func:`to_si`: rad/s, W, A, kg/s, kg, m^3/s, dB); one of power / current
 SIGNALS = {"speed": True, "power": False, "current": False, "feed": True, "load": False, "water": False,
@@ -212,7 +212,7 @@ def read_export(spec: HistorianSpec):
 
     p = spec.path
     if p.suffix.lower() == ".csv":
-        from millbase.inputs import read_csv
+        from milltwin.millbase.inputs import read_csv
 
         df = read_csv(p, "historian.file", comment="#")
     else:

@@ -45,7 +45,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from millbase.errors import InputError, SimulationError
+from milltwin.millbase.errors import InputError, SimulationError
 
 SCHEMA_VERSION = 2
 BUSY_TIMEOUT_S = 60.0          # how long a writer waits for another's commit (commits take milliseconds)

@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from millbase import table_schema as schema
-from millbase.errors import InputError
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.errors import InputError
 
 from .tables import Economics, MillFacts, operating_point
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -123,7 +123,7 @@ def _seconds_from_timestamps(col, field: str) -> np.ndarray:
 def from_csv(path, critical_speed_rad_s: float, repeat: bool = True, field: str = "operating_history.csv",
              source: str = "csv") -> OperatingHistory:
     """Linear history from a plant CSV or a closed-loop run's time series (see the module docstring)."""
-    from millbase.inputs import read_csv
+    from milltwin.millbase.inputs import read_csv
 
     df = read_csv(path, field, numeric=("time_h", "operating_h", "time_s", "speed_fraction_critical", "speed_rpm",
                                         "mill_speed_rad_s", "filling_fraction", "charge_filling", "availability"))

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase import table_schema as schema
-from millbase.errors import InputError
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.errors import InputError
 
 # the regional wear output of each region code of a profile (codes 0..3 in the order of LINER_REGIONS)
 _REGION_OUTPUTS = {schema.region_wear(name): (code,) for code, name in enumerate(schema.LINER_REGIONS)}
@@ -70,9 +70,9 @@ def profile_series(case, table, speed_fraction_critical: float, filling_fraction
     """Profiles from w = 0 to ``w_max``: the table's campaign profiles up to the campaign's last state (at
     their own states), then the last of them (or the case's new profile) worn on in equal steps of at
     most ``w_max / steps`` (see the module)."""
-    from dem.campaign import default_backing_radius_m
-    from dem.profile_evolution import lifter_geometry
-    from dem.sweep import CAMPAIGN_PROFILES, profiles_from_record
+    from milltwin.dem.campaign import default_backing_radius_m
+    from milltwin.dem.profile_evolution import lifter_geometry
+    from milltwin.dem.sweep import CAMPAIGN_PROFILES, profiles_from_record
 
     if case.lifters is None:
         raise InputError("mill.case", case.name, "has no lifters: lifter heights cannot be followed")
@@ -103,7 +103,7 @@ def profile_series(case, table, speed_fraction_critical: float, filling_fraction
 
 def _wear_on(case, table, start, w0, w1, steps, backing, speed_fraction_critical, filling_fraction):
     """Wear ``start`` (at liner state w0) on to w1 in ``steps`` equal steps by the table's regional split."""
-    from dem.profile_evolution import evolve_profile, lifter_geometry, wearable_area_m2
+    from milltwin.dem.profile_evolution import evolve_profile, lifter_geometry, wearable_area_m2
 
     new = case.profile
     area = wearable_area_m2(new, backing)

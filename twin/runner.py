@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 from . import report as rp
 from .compose import compose
@@ -147,7 +147,7 @@ def check_inputs(sc):
     measurements and operating-history CSVs; the wear scale factor against the table's wear rates (the
     whole wearable liner must last at least ``MIN_LINER_LIFE_S``) and the closed loop's nominal feed
     against the mill's grinding capacity. Raises InputError naming the field; returns the case read."""
-    from dem import MillCase
+    from milltwin.dem import MillCase
 
     case = MillCase.from_toml(sc.mill.case_path)
     if sc.store_path is not None:
@@ -240,7 +240,7 @@ def run(scenario, out, *, progress: bool = False, overwrite: bool = False) -> Tw
     one transaction at the end (:meth:`twin.history.PendingRun.commit`): a run that fails or is killed
     leaves the store as it was.
     """
-    from dem.outdir import check_out, staged_dir
+    from milltwin.dem.outdir import check_out, staged_dir
 
     t0 = _time.perf_counter()
     case = check_inputs(scenario)
@@ -413,7 +413,7 @@ def _closed_loop(sc, case, out, store, progress=False):
 def _maintenance(sc, case, out, store):
     import pandas as pd
 
-    from dem.profile_evolution import save_profile_csv
+    from milltwin.dem.profile_evolution import save_profile_csv
 
     from . import operating_history as oh
     from .calibration import calibrate, read_measurements
@@ -536,7 +536,7 @@ def _maintenance(sc, case, out, store):
                                                 "profile_csv": [f"profiles/profile_{i:02d}.csv" for i in range(len(series.w))]})
         results["profiles"] = {"scheme": series.scheme, "backing_radius_m": series.backing_radius_m,
                                "states": series.w.tolist()}
-    from dem.sweep import CAMPAIGN_STRESS
+    from milltwin.dem.sweep import CAMPAIGN_STRESS
 
     stress = t.provenance.get(CAMPAIGN_STRESS) or []
     if stress:
@@ -553,7 +553,7 @@ def _maintenance(sc, case, out, store):
 
 
 def _maintenance_report(sc, out, life, rows, relinings, cal, meas, series, facts, w_rel, results):
-    from dem.profile_evolution import plot_profiles_png
+    from milltwin.dem.profile_evolution import plot_profiles_png
 
     cur = sc.economics.currency
     imgs = []

@@ -15,9 +15,9 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from millbase.toml_reader import REQUIRED as _REQUIRED
-from millbase.toml_reader import TomlTable
-from millbase.errors import InputError
+from milltwin.millbase.toml_reader import REQUIRED as _REQUIRED
+from milltwin.millbase.toml_reader import TomlTable
+from milltwin.millbase.errors import InputError
 
 KINDS = ("operator_advisory", "closed_loop", "drive_transient", "maintenance_planning", "plant_tracking")
 
@@ -221,7 +221,7 @@ class Scenario:
     @classmethod
     def from_toml(cls, path, overrides: dict | None = None) -> "Scenario":
         """Read ``path``; ``overrides`` maps dotted keys ("horizon.duration_h") to values applied first."""
-        from millbase.inputs import read_toml
+        from milltwin.millbase.inputs import read_toml
 
         path = Path(path)
         data = read_toml(path, "scenario")
@@ -549,7 +549,7 @@ def _drive(t: _T, kind, resolve) -> DriveSpec:
     if kind == "drive_transient" and (motor is None) == (nameplate is None):
         raise InputError("drive", "motor" if motor else "neither", "give exactly one of drive.motor / drive.nameplate")
     if motor is not None:
-        from drive_models.motor import MOTORS
+        from milltwin.drive_models.motor import MOTORS
         if motor not in MOTORS:
             raise InputError("drive.motor", motor, f"must be one of {sorted(MOTORS)}")
     gr = t.get("gear_ratio", "float", None, check=lambda v: 0 < v <= 1000, allowed="must be in (0, 1000]")
@@ -590,7 +590,7 @@ def _nameplate(t: _T | None) -> dict | None:
     from dataclasses import MISSING
     from dataclasses import fields as dc_fields
 
-    from drive_models.motor import Nameplate
+    from milltwin.drive_models.motor import Nameplate
 
     kinds = {f.name: ("int" if f.name == "pole_pairs" else "str" if f.name in ("name", "source") else "float")
              for f in dc_fields(Nameplate)}

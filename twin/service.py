@@ -35,7 +35,7 @@ import time as _time
 from dataclasses import dataclass
 from pathlib import Path
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 SECURITY = ("None", "Sign", "SignAndEncrypt")
 PUBLISHED = ("RecommendedSpeed_rpm", "RecommendedSpeed_fraction_critical", "BandLow_fraction_critical",

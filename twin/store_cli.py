@@ -18,7 +18,7 @@ from pathlib import Path
 
 
 def _open(args):
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
 
     from .history import HistoryStore
 
@@ -53,7 +53,7 @@ def _correct(args) -> int:
 
 
 def _withdraw(args) -> int:
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
 
     if bool(args.at) == bool(args.all):
         raise InputError("--at", args.at, "give one or more --at H, or --all")

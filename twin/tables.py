@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from millbase import table_schema as schema
-from millbase.constants import J_PER_KWH
-from millbase.charge import ChargeModel
-from millbase.economics import CostModel, electrical_power_W, throughput_kg_s
-from millbase.errors import InputError
-from millbase.mill import MillDescription
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.constants import J_PER_KWH
+from milltwin.millbase.charge import ChargeModel
+from milltwin.millbase.economics import CostModel, electrical_power_W, throughput_kg_s
+from milltwin.millbase.errors import InputError
+from milltwin.millbase.mill import MillDescription
 
 REQUIRED_OUTPUTS = (schema.NET_POWER, schema.WEAR_RATE)
 _GEOMETRY_RTOL = 1e-2     # 1 %: readings of the liner thickness differ by a few cm in a 5 m mill
@@ -45,7 +45,7 @@ def load_table(path, case=None, field: str = "mill.table"):
     case : MillCase    The scenario's DEM case, or None to skip the mill check.
     field : str        Scenario field named in errors.
     """
-    from dem.surrogate import SurrogateTable
+    from milltwin.dem.surrogate import SurrogateTable
 
     path = Path(path)
     if not path.is_file():

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 from .historian import HANDLED
 
@@ -86,8 +86,8 @@ def build_plant(sc, case, t):
     """The tracker's :class:`mpc.MillPlant` (exact table spline, wear scaled by the liner's factor) with its
     drive limits from the scenario's motor, the mill's facts, and the holdup prior [kg] (the scenario's
     ``operation.ore_holdup_kg``, or on a stacked table its filling's holdup)."""
-    import mpc
-    from millbase import table_schema as schema
+    from milltwin import mpc
+    from milltwin.millbase import table_schema as schema
 
     from .closed_loop import charge_inputs, wear_scaled_table
     from .drive_transient import build_drive
@@ -134,7 +134,7 @@ class PlantTracker:
     """The tracker of one mill (see the module docstring)."""
 
     def __init__(self, sc, case, t, policy, *, power_signal: str = "power"):
-        import mpc
+        from milltwin import mpc
 
         self.sc, self.t, self.policy = sc, t, policy
         self.spec = sc.tracker

@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dem.case import MillCase
-from dem.liner import LinerProfile
-from dem.simulation import Simulation, TimeStep, choose_time_step
+from milltwin.dem.case import MillCase
+from milltwin.dem.liner import LinerProfile
+from milltwin.dem.simulation import Simulation, TimeStep, choose_time_step
 
 BASE = {
     "name": "test",

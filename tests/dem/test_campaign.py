@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from twin.cli import main
+from milltwin.twin.cli import main
 
 SMALL_MILL = (Path(__file__).parent / "data" / "small_mill.toml").read_text()
 
@@ -70,8 +70,8 @@ def _quick_case(tmp_path):
 def _stop_in_step(monkeypatch, n_measures_before):
     """Make the campaign's ``measure`` fail on its (n+1)-th call: the campaign stops inside step n + 1,
     after steps 0..n have finished (step 0 is measured by ``simulate``)."""
-    import dem.campaign as camp
-    from millbase.errors import SimulationError
+    import milltwin.dem.campaign as camp
+    from milltwin.millbase.errors import SimulationError
 
     real = camp.measure
     calls = {"n": 0}

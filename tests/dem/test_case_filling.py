@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from dem import MillCase
-from millbase.errors import InputError
-from millbase.constants import BULK_POROSITY
+from milltwin.dem import MillCase
+from milltwin.millbase.errors import InputError
+from milltwin.millbase.constants import BULK_POROSITY
 
 CASES = Path(__file__).resolve().parents[2] / "scenarios" / "cases"
 

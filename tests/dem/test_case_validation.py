@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from dem.case import MillCase
-from millbase.errors import InputError
-from twin.cli import main
+from milltwin.dem.case import MillCase
+from milltwin.millbase.errors import InputError
+from milltwin.twin.cli import main
 
 GOOD = (Path(__file__).parent / "data" / "small_mill.toml").read_text()
 
@@ -47,7 +47,7 @@ def test_bad_case_exits_2_with_one_line(tmp_path, capsys, old, new, field):
 
 def test_time_step_above_the_limit_names_the_limit(tmp_path):
     path = _variant(tmp_path, "[numerics]", "[numerics]\ntime_step_s = 0.01")
-    from dem.simulation import choose_time_step
+    from milltwin.dem.simulation import choose_time_step
 
     with pytest.raises(InputError, match="stability limit") as exc:
         choose_time_step(MillCase.from_toml(path))
@@ -56,14 +56,14 @@ def test_time_step_above_the_limit_names_the_limit(tmp_path):
 
 def test_time_step_below_the_limit_is_kept(tmp_path):
     path = _variant(tmp_path, "[numerics]", "[numerics]\ntime_step_s = 2e-5")
-    from dem.simulation import choose_time_step
+    from milltwin.dem.simulation import choose_time_step
 
     ts = choose_time_step(MillCase.from_toml(path))
     assert ts.dt_s == 2e-5 and not ts.automatic and ts.stability_limit_s > 2e-5
 
 
 def test_auto_time_step_is_the_safety_fraction_of_the_limit():
-    from dem.simulation import choose_time_step
+    from milltwin.dem.simulation import choose_time_step
 
     ts = choose_time_step(MillCase.from_toml(Path(__file__).parent / "data" / "small_mill.toml"))
     assert ts.automatic and ts.dt_s == pytest.approx(0.2 * ts.stability_limit_s, rel=1e-12)
@@ -71,7 +71,7 @@ def test_auto_time_step_is_the_safety_fraction_of_the_limit():
 
 def test_real_cli_process_exit_status(tmp_path):
     path = _variant(tmp_path, "filling_fraction = 0.3", "filling_fraction = 1.2")
-    p = subprocess.run([sys.executable, "-m", "twin.cli", "dem", "run", str(path), "--out", str(tmp_path)],
+    p = subprocess.run([sys.executable, "-m", "milltwin.twin.cli", "dem", "run", str(path), "--out", str(tmp_path)],
                        capture_output=True, text=True)
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "charge[0].filling_fraction" in p.stderr

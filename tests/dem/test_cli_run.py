@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.cli import main
+from milltwin.twin.cli import main
 
 CASE = (Path(__file__).parent / "data" / "small_mill.toml").read_text()
 

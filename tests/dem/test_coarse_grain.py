@@ -3,9 +3,9 @@ import math
 
 import pytest
 
-import dem
-from dem.coarse_grain import coarse_grain, max_coarse_grain_ratio
-from dem.simulation import choose_time_step, wear_rates_m3_s
+from milltwin import dem
+from milltwin.dem.coarse_grain import coarse_grain, max_coarse_grain_ratio
+from milltwin.dem.simulation import choose_time_step, wear_rates_m3_s
 
 
 def linear_case(builders, **changes):

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from dem.contact import (beta_damping_factor, effective_youngs_Pa, hertz_contact_time_s,
+from milltwin.dem.contact import (beta_damping_factor, effective_youngs_Pa, hertz_contact_time_s,
                          hertz_damped_contact_time_s, hertz_restitution_for_factor, linear_contact_time_s)
 
 E, NU, RHO, D = 1e8, 0.28, 7800.0, 0.01

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from millbase.empirical import (
+from milltwin.millbase.empirical import (
     G,
     charge_bulk_density_kg_m3,
     critical_speed_rad_s,

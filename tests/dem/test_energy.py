@@ -1,7 +1,7 @@
 """Energy conservation: no damping, no friction, drum at rest -> kinetic + gravitational + elastic constant."""
 import numpy as np
 
-from dem.case import MillCase
+from milltwin.dem.case import MillCase
 
 
 def test_energy_drift_below_0p1_percent_over_1e5_steps(builders):
@@ -10,7 +10,7 @@ def test_energy_drift_below_0p1_percent_over_1e5_steps(builders):
         "charge": [{"name": "b", "kind": "ball", "material": "steel", "diameter_m": 0.012, "count": 150}],
     })
     case = MillCase.from_dict(d)
-    from dem.simulation import Simulation
+    from milltwin.dem.simulation import Simulation
 
     sim = Simulation(case)
     # potential energy measured from the drum bottom, so the reference is the energy the charge holds

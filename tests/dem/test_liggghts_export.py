@@ -6,8 +6,8 @@ import subprocess
 
 import pytest
 
-from dem import MillCase, simulate
-from dem.liggghts import export_case, import_results
+from milltwin.dem import MillCase, simulate
+from milltwin.dem.liggghts import export_case, import_results
 
 pytestmark = pytest.mark.skipif(shutil.which("liggghts") is None, reason="LIGGGHTS is not installed")
 
@@ -35,7 +35,7 @@ def test_an_exported_mill_run_by_liggghts_draws_the_engines_power(builders, tmp_
 
 
 def test_the_cli_exports_a_deck_and_refuses_the_linear_law(builders, tmp_path):
-    from twin.cli import main
+    from milltwin.twin.cli import main
 
     assert main(["dem", "export", "liggghts", "scenarios/cases/lab_ball_mill_305.toml", "--out",
                  str(tmp_path / "lab")]) == 0
@@ -43,7 +43,7 @@ def test_the_cli_exports_a_deck_and_refuses_the_linear_law(builders, tmp_path):
     assert "boundary f f p" in text and "move/mesh mesh liner rotate" in text
     d = builders.case_dict(**{"contact.law": "linear"})
     d["contact"]["normal_stiffness_N_m"] = 1e5
-    from millbase.errors import InputError
+    from milltwin.millbase.errors import InputError
 
     with pytest.raises(InputError, match="hertz_mindlin"):
         export_case(MillCase.from_dict(d), tmp_path / "x")

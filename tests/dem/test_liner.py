@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from dem.case import MillCase
-from millbase.errors import InputError
-from dem.liner import (REGION_LEADING, REGION_SHELL, REGION_TOP, REGION_TRAILING, classify_regions,
+from milltwin.dem.case import MillCase
+from milltwin.millbase.errors import InputError
+from milltwin.dem.liner import (REGION_LEADING, REGION_SHELL, REGION_TOP, REGION_TRAILING, classify_regions,
                        lifter_profile, lifter_top_width_m)
 
 

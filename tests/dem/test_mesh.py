@@ -6,10 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dem import _mesh_kernels as MK
-from dem.contact import effective_youngs_Pa
-from dem.mesh import build_mesh_set, check_mesh, flat_end, load_mesh, make_mesh
-from millbase.errors import InputError
+from milltwin.dem import _mesh_kernels as MK
+from milltwin.dem.contact import effective_youngs_Pa
+from milltwin.dem.mesh import build_mesh_set, check_mesh, flat_end, load_mesh, make_mesh
+from milltwin.millbase.errors import InputError
 
 E, NU, RHO, D = 1e8, 0.28, 7800.0, 0.01
 R = 0.5 * D
@@ -170,7 +170,7 @@ def _plane(y, half=0.2, z0=-0.1, z1=0.15):
 
 @pytest.mark.parametrize("speed", [0.3, 3.0])
 def test_normal_impact_on_a_mesh_has_the_case_restitution(builders, speed):
-    from dem.contact import hertz_damped_contact_time_s
+    from milltwin.dem.contact import hertz_damped_contact_time_s
 
     e = 0.5
     case = _with_mesh(builders, _plane(0.0), restitution=e, E=E)
@@ -223,13 +223,13 @@ def test_a_turning_mesh_drags_a_resting_sphere_along_its_surface_velocity(builde
 
 
 def test_flat_end_walls_close_the_drum(builders):
-    from dem import MillCase, simulate
+    from milltwin.dem import MillCase, simulate
 
     d = builders.case_dict(**{"mill.end_walls": "flat", "numerics.settle_s": 0.05,
                               "numerics.spin_up_revolutions": 0.2, "numerics.measure_revolutions": 0.3})
     case = MillCase.from_dict(d)
     assert [m.name for m in case.wall_meshes()] == ["feed_end", "discharge_end"]
-    from dem.simulation import Simulation
+    from milltwin.dem.simulation import Simulation
 
     sim = Simulation(case)
     assert sim.length > case.slice_length_m
@@ -244,7 +244,7 @@ def test_flat_end_walls_close_the_drum(builders):
 
 
 def test_mesh_case_keys_are_checked(builders, tmp_path):
-    from dem import MillCase
+    from milltwin.dem import MillCase
 
     with pytest.raises(InputError, match="end_walls"):
         MillCase.from_dict(builders.case_dict(**{"mill.end_walls": "open"}))
@@ -269,7 +269,7 @@ def test_mesh_case_keys_are_checked(builders, tmp_path):
 
 # ---------------------------------------------------------------- a vertical stirred mill
 def _vertical_case(**changes):
-    from dem import MillCase
+    from milltwin.dem import MillCase
 
     d = {
         "name": "vt", "mill": {"type": "vertical", "inside_diameter_m": 0.12, "slice_length_m": 0.12,
@@ -290,7 +290,7 @@ def _vertical_case(**changes):
 
 
 def test_the_screw_is_a_closed_solid_that_lifts_when_turning_forwards():
-    from dem.mesh import screw
+    from milltwin.dem.mesh import screw
 
     flight, shaft = screw("s", "steel", outer_diameter_m=0.33, shaft_diameter_m=0.08, pitch_m=0.165, turns=2.0,
                           flight_thickness_m=0.012, bottom_m=0.02)
@@ -312,7 +312,7 @@ def test_the_screw_is_a_closed_solid_that_lifts_when_turning_forwards():
 
 
 def test_a_vertical_mill_stands_on_its_floor_and_its_screw_lifts_the_media_through_the_centre():
-    from dem.simulation import Simulation
+    from milltwin.dem.simulation import Simulation
 
     case = _vertical_case()
     sim = Simulation(case)
@@ -348,7 +348,7 @@ def test_vertical_mill_inputs_are_checked():
         _vertical_case(end_walls="periodic")
     with pytest.raises(InputError, match="type"):
         _vertical_case(type="horizontal")
-    from dem import MillCase
+    from milltwin.dem import MillCase
 
     with pytest.raises(InputError, match="critical"):
         MillCase.from_dict(_vertical_dict_with_fraction())
@@ -371,7 +371,7 @@ def _vertical_dict_with_fraction():
 
 # ---------------------------------------------------------------- wear moves the mesh
 def test_uniform_wear_of_a_plane_moves_it_by_the_worn_depth_and_removes_the_worn_volume():
-    from dem.mesh import worn_mesh
+    from milltwin.dem.mesh import worn_mesh
 
     fan = _floor_fan(sectors=12, radius=0.1)
     depth = 2e-3
@@ -385,7 +385,7 @@ def test_uniform_wear_of_a_plane_moves_it_by_the_worn_depth_and_removes_the_worn
 def test_worn_volume_of_a_closed_solid_matches_the_wear_to_first_order():
     import trimesh
 
-    from dem.mesh import worn_mesh
+    from milltwin.dem.mesh import worn_mesh
 
     box = trimesh.creation.icosphere(subdivisions=3, radius=0.1)
     m = make_mesh("ball", box.vertices, box.faces, "steel", closed=True)
@@ -403,8 +403,8 @@ def test_worn_volume_of_a_closed_solid_matches_the_wear_to_first_order():
 
 
 def test_wear_through_a_thin_part_stops_with_the_mesh_named():
-    from dem.mesh import screw, worn_mesh
-    from millbase.errors import SimulationError
+    from milltwin.dem.mesh import screw, worn_mesh
+    from milltwin.millbase.errors import SimulationError
 
     flight, _ = screw("s", "steel", outer_diameter_m=0.33, shaft_diameter_m=0.08, pitch_m=0.165, turns=1.0,
                       flight_thickness_m=0.012, bottom_m=0.02)
@@ -416,7 +416,7 @@ def test_wear_through_a_thin_part_stops_with_the_mesh_named():
 
 # ---------------------------------------------------------------- the mesh against the analytic plane
 def _impact_on_mesh(builders, law, speed):
-    from dem.contact import hertz_damped_contact_time_s, linear_contact_time_s
+    from milltwin.dem.contact import hertz_damped_contact_time_s, linear_contact_time_s
 
     e, kn = 0.5, 1e5
     case = _with_mesh(builders, _plane(-0.4), law=law, restitution=e, E=E, kn=kn)
@@ -473,7 +473,7 @@ def test_the_lab_drum_as_a_mesh_draws_the_polyline_drums_power(builders):
     # the same liner through the two contact paths, from the same start: power over the same window. The
     # trajectories part (chaos: the history carried across triangles differs in round-off), so the two
     # are equal in the mean: within 3 % on this short window (about 2 standard errors of either).
-    from dem import MillCase, simulate
+    from milltwin.dem import MillCase, simulate
 
     d = builders.case_dict(**{"numerics.settle_s": 0.1, "numerics.spin_up_revolutions": 0.5,
                               "numerics.measure_revolutions": 1.0})
@@ -490,7 +490,7 @@ def test_the_lab_drum_as_a_mesh_draws_the_polyline_drums_power(builders):
 def test_a_screw_wear_campaign_removes_its_share_and_writes_each_worn_mesh(tmp_path):
     from dataclasses import replace
 
-    from dem.mesh_campaign import mesh_wear_campaign, part_volumes_m3
+    from milltwin.dem.mesh_campaign import mesh_wear_campaign, part_volumes_m3
 
     case = _vertical_case()
     case = replace(case, wear=replace(case.wear, models=("archard",), archard_k_m3_per_J=3e-6))
@@ -518,7 +518,7 @@ def test_a_screw_wear_campaign_removes_its_share_and_writes_each_worn_mesh(tmp_p
 
 
 def test_a_mesh_wear_campaign_names_a_mesh_the_case_lacks(tmp_path, capsys):
-    from twin.cli import main
+    from milltwin.twin.cli import main
 
     rc = main(["dem", "wear-campaign", "scenarios/cases/vertimill_vtm1500_1to10.toml", "--mesh", "screw",
                "--to-fraction", "0.3", "--out", str(tmp_path / "c")])
@@ -529,8 +529,8 @@ def test_a_mesh_wear_campaign_names_a_mesh_the_case_lacks(tmp_path, capsys):
 def test_vtk_snapshots_carry_the_mesh_walls_where_they_stand(builders, tmp_path):
     import meshio
 
-    from dem import MillCase, simulate
-    from dem.simulation import Simulation
+    from milltwin.dem import MillCase, simulate
+    from milltwin.dem.simulation import Simulation
 
     d = builders.case_dict(**{"mill.end_walls": "flat", "numerics.settle_s": 0.02,
                               "numerics.spin_up_revolutions": 0.25, "numerics.measure_revolutions": 0.25,
@@ -555,8 +555,8 @@ def test_a_simulation_pickled_before_mesh_walls_resumes_bit_identically(builders
     import copy
     import pickle
 
-    from dem import MillCase
-    from dem.simulation import Simulation
+    from milltwin.dem import MillCase
+    from milltwin.dem.simulation import Simulation
 
     case = MillCase.from_dict(builders.case_dict())
     a = Simulation(case)

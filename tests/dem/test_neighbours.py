@@ -4,7 +4,7 @@ import numba
 import numpy as np
 import pytest
 
-from dem import _kernels as K
+from milltwin.dem import _kernels as K
 
 
 def brute_pairs(pos, radius, length, skin):

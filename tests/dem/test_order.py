@@ -3,9 +3,9 @@ blocks of the one-pass force kernel."""
 import numpy as np
 import pytest
 
-import dem
-import dem.simulation as S
-from dem import _kernels as K
+from milltwin import dem
+import milltwin.dem.simulation as S
+from milltwin.dem import _kernels as K
 
 
 def _turning(builders, steps=600, threads=1):

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-import dem
-from millbase.errors import SimulationError
-from twin.cli import main
+from milltwin import dem
+from milltwin.millbase.errors import SimulationError
+from milltwin.twin.cli import main
 
 CASE = (Path(__file__).parent / "data" / "small_mill.toml").read_text().replace(
     "settle_s = 0.2", "settle_s = 0.05").replace("spin_up_revolutions = 1", "spin_up_revolutions = 0.1").replace(
@@ -102,7 +102,7 @@ def test_a_failed_run_leaves_the_previous_result_intact(tmp_path, case, monkeypa
 
 def test_outdir_replace_keeps_the_old_result_when_the_new_one_is_not_complete(tmp_path):
     """The library layer the commands share: an exception inside the block removes the work folder."""
-    from dem.outdir import staged_dir
+    from milltwin.dem.outdir import staged_dir
 
     out = tmp_path / "r"
     with staged_dir(out) as w:

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dem.case import MillCase
-from dem.coarse_grain import coarse_grain
-from dem.packing import _clearance_m, random_packing
+from milltwin.dem.case import MillCase
+from milltwin.dem.coarse_grain import coarse_grain
+from milltwin.dem.packing import _clearance_m, random_packing
 
 CASE = Path(__file__).resolve().parents[2] / "scenarios" / "cases" / "sag_9480x4880_slice.toml"
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from dem import _kernels as K
+from milltwin.dem import _kernels as K
 
 SQRT56 = math.sqrt(5.0 / 6.0)
 

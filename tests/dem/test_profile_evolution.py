@@ -7,9 +7,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from millbase.errors import InputError
-from dem.liner import REGION_LEADING, REGION_SHELL, REGION_TOP, REGION_TRAILING, lifter_profile, lifter_top_width_m, polyline_problems
-from dem.profile_evolution import (evolve_profile, lifter_geometry, plot_profiles_png, save_profile_csv,
+from milltwin.millbase.errors import InputError
+from milltwin.dem.liner import REGION_LEADING, REGION_SHELL, REGION_TOP, REGION_TRAILING, lifter_profile, lifter_top_width_m, polyline_problems
+from milltwin.dem.profile_evolution import (evolve_profile, lifter_geometry, plot_profiles_png, save_profile_csv,
                                    wearable_area_m2, worn_fraction)
 
 R, SLICE = 0.1525, 0.15          # lab mill radius [m] (seed 002) and a slice length [m]
@@ -238,7 +238,7 @@ def test_face_angle_read_from_the_shape_not_the_tags():
     region = p.region.copy()
     top = np.flatnonzero((p.region == REGION_TOP) & (p.lifter == 0))
     region[top[-2:]] = REGION_LEADING
-    from dem.liner import LinerProfile
+    from milltwin.dem.liner import LinerProfile
 
     g = lifter_geometry(LinerProfile(p.nodes_m, region, p.lifter), 8)
     assert g.leading_face_angle_deg[0] == pytest.approx(alpha, abs=1e-9)

@@ -10,8 +10,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from dem_builders import case_dict  # noqa: E402
 
-from dem import simulate  # noqa: E402
-from dem.case import MillCase  # noqa: E402
+from milltwin.dem import simulate  # noqa: E402
+from milltwin.dem.case import MillCase  # noqa: E402
 
 
 def test_progress_does_not_change_the_run(capsys):

@@ -2,9 +2,9 @@
 about 375 balls), each run: settle 0.2 s, one revolution spin-up, one measured."""
 import pytest
 
-from millbase import empirical
-from dem.case import MillCase
-from dem.simulation import simulate
+from milltwin.millbase import empirical
+from milltwin.dem.case import MillCase
+from milltwin.dem.simulation import simulate
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from dem._kernels import PAIR_TYPES
-from dem.case import MillCase
-from dem.simulation import Simulation
-from dem.spectra import bin_edges, cumulative_power_W, nominal_breakage_energy_J_kg, useful_power_W
+from milltwin.dem._kernels import PAIR_TYPES
+from milltwin.dem.case import MillCase
+from milltwin.dem.simulation import Simulation
+from milltwin.dem.spectra import bin_edges, cumulative_power_W, nominal_breakage_energy_J_kg, useful_power_W
 
 E, NU, RHO, D = 1e8, 0.28, 7800.0, 0.01
 M = RHO * math.pi / 6 * D ** 3
@@ -16,7 +16,7 @@ M = RHO * math.pi / 6 * D ** 3
 def _with_spectra(case):
     from dataclasses import replace
 
-    from dem.case import SpectraSettings
+    from milltwin.dem.case import SpectraSettings
 
     return replace(case, spectra=SpectraSettings(record=True, energy_min_J=1e-8, bins_per_decade=10, decades=10))
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from dem.stress import PlaneStrainSection, mesh_outline
+from milltwin.dem.stress import PlaneStrainSection, mesh_outline
 
 
 def _arc(r, t0, t1, n):
@@ -83,9 +83,9 @@ def test_the_liner_loads_carry_the_drums_torque(builders):
     # the normal and tangential mean forces recorded per liner segment, applied at the segments' mid-points,
     # give the torque the drive supplies over the same window (the contact points lie on the segments; a
     # corner contact is filed under its segment's end, so 3 % is allowed)
-    from dem import MillCase
-    from dem.simulation import Simulation
-    from dem.stress import record_section_loads
+    from milltwin.dem import MillCase
+    from milltwin.dem.simulation import Simulation
+    from milltwin.dem.stress import record_section_loads
 
     case = MillCase.from_dict(builders.case_dict())
     sim = Simulation(case, record_loads=True)
@@ -107,9 +107,9 @@ def test_the_liner_loads_carry_the_drums_torque(builders):
 
 
 def test_a_liner_sections_stress_through_a_revolution(builders, tmp_path):
-    from dem import MillCase
-    from dem.simulation import Simulation
-    from dem.stress import liner_section, record_section_loads, stress_history, write_section_vtu
+    from milltwin.dem import MillCase
+    from milltwin.dem.simulation import Simulation
+    from milltwin.dem.stress import liner_section, record_section_loads, stress_history, write_section_vtu
 
     case = MillCase.from_dict(builders.case_dict())
     sec, segs = liner_section(case, lifter=0)
@@ -185,7 +185,7 @@ basquin_exponent = -0.09
 def test_milltwin_dem_stress_writes_its_history_and_peaks(tmp_path, capsys):
     import json
 
-    from twin.cli import main
+    from milltwin.twin.cli import main
 
     case = tmp_path / "mill.toml"
     case.write_text(SMALL_MILL)
@@ -204,8 +204,8 @@ def test_milltwin_dem_stress_writes_its_history_and_peaks(tmp_path, capsys):
 
 
 def test_a_wear_campaign_with_a_stress_model_reports_peak_stress_per_step(tmp_path):
-    from dem import MillCase
-    from dem.campaign import wear_campaign
+    from milltwin.dem import MillCase
+    from milltwin.dem.campaign import wear_campaign
 
     case = tmp_path / "mill.toml"
     case.write_text(SMALL_MILL + "\n[wear]\narchard_k_m3_per_J = 3e-6\n")
@@ -214,7 +214,7 @@ def test_a_wear_campaign_with_a_stress_model_reports_peak_stress_per_step(tmp_pa
     assert list(table["step"]) == [0, 1]
     assert np.all(table["peak_von_mises_Pa"] > 0) and np.all(table["fatigue_damage_per_revolution"] > 0)
     # a sweep on this campaign carries its stresses into the table's provenance, by liner state
-    from dem.sweep import read_campaign_stress
+    from milltwin.dem.sweep import read_campaign_stress
 
     rows = read_campaign_stress(tmp_path / "camp")
     assert [r["liner_state"] for r in rows] == [round(float(w), 4) for w in table["worn_fraction"]]
@@ -225,7 +225,7 @@ def test_neighbour_loads_shift_the_recorded_pitch_by_one_pitch_of_rotation():
     """A pitch one ahead in the direction of rotation carries at drum angle theta what the recorded pitch
     carried at theta + pitch (steady state); the recorded revolution read as periodic and interpolated
     linearly: a load linear in cos/sin of the angle is reproduced to the interpolation's error."""
-    from dem.stress import neighbour_loads
+    from milltwin.dem.stress import neighbour_loads
 
     th = np.radians(np.arange(0.0, 360.0, 2.0)) + 0.3
     f = lambda t: 10.0 + np.cos(t) + 0.5 * np.sin(2 * t)                       # noqa: E731
@@ -252,9 +252,9 @@ def test_a_plate_held_at_its_bolts_is_softer_than_one_seated_on_the_shell(builde
     case puts them."""
     from dataclasses import replace
 
-    from dem import MillCase
-    from dem.case import StressSettings
-    from dem.stress import liner_section, von_mises
+    from milltwin.dem import MillCase
+    from milltwin.dem.case import StressSettings
+    from milltwin.dem.stress import liner_section, von_mises
 
     case = MillCase.from_dict(builders.case_dict())
     seated = replace(case, stress=StressSettings(pitches=1))

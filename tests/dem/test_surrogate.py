@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from millbase.errors import InputError
-from dem.surrogate import SurrogateTable, spline_coefficients
+from milltwin.millbase.errors import InputError
+from milltwin.dem.surrogate import SurrogateTable, spline_coefficients
 
 AXES = {"speed_fraction_critical": np.linspace(0.55, 0.90, 6),
         "filling_fraction": np.linspace(0.15, 0.45, 4),

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from millbase.constants import BULK_POROSITY
-from millbase.errors import InputError
-from dem.sweep import (Checkpoint, SweepSpec, holdout_errors, read_campaign_profiles, refine, run_points,
+from milltwin.millbase.constants import BULK_POROSITY
+from milltwin.millbase.errors import InputError
+from milltwin.dem.sweep import (Checkpoint, SweepSpec, holdout_errors, read_campaign_profiles, refine, run_points,
                        run_sweep, table_from_records)
 
 DATA = Path(__file__).parent / "data"
@@ -69,7 +69,7 @@ def test_bad_sweep_files_name_the_field(tmp_path):
     fields = ["measure.blocks", "axes.filling_fraction", "axes.liner_state"]
     for (old, new), field in zip(cases.items(), fields):
         p = write_sweep(tmp_path, **{old: new})
-        r = subprocess.run([sys.executable, "-m", "twin.cli", "surrogate", "build", str(p), "--out",
+        r = subprocess.run([sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(p), "--out",
                             str(tmp_path / "t.npz")], capture_output=True, text=True, cwd=REPO)
         assert r.returncode == 2, r.stderr
         assert r.stderr.count("\n") == 1 and field in r.stderr and "Traceback" not in r.stderr
@@ -128,7 +128,7 @@ def test_sigkill_and_resume_gives_the_uninterrupted_table(tmp_path):
     and ends with a table equal (bit for bit: one-thread DEM is deterministic) to an uninterrupted run."""
     sweep = write_sweep(tmp_path)
     ck = tmp_path / "ck"
-    cmd = [sys.executable, "-m", "twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
+    cmd = [sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
            "--checkpoint", str(ck), "--quiet"]
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert _kill_when(proc, ck / "points", 3), "the sweep finished or failed before it could be killed"
@@ -139,7 +139,7 @@ def test_sigkill_and_resume_gives_the_uninterrupted_table(tmp_path):
     after = {p.name: p.stat().st_mtime_ns for p in (ck / "points").glob("*.json")}
     assert len(after) == 8
     assert all(after[k] == v for k, v in done_before.items())       # no finished point recomputed
-    from dem.surrogate import SurrogateTable
+    from milltwin.dem.surrogate import SurrogateTable
 
     resumed = SurrogateTable.load(tmp_path / "t.npz")
     spec = SweepSpec.from_toml(sweep)
@@ -162,7 +162,7 @@ def test_ctrl_c_with_two_workers_stops_at_once_and_keeps_the_finished_points(tmp
     its queue for tens of seconds and threw away the points in flight."""
     sweep = write_sweep(tmp_path)
     ck = tmp_path / "ck"
-    cmd = [sys.executable, "-m", "twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
+    cmd = [sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
            "--checkpoint", str(ck), "--quiet", "--workers", "2"]
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
@@ -197,7 +197,7 @@ def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
     the workers exit by themselves (parent-death signal, parent watch) and no orphan keeps running."""
     sweep = write_sweep(tmp_path)
     ck = tmp_path / "ck"
-    cmd = [sys.executable, "-m", "twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
+    cmd = [sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
            "--checkpoint", str(ck), "--quiet", "--workers", "2"]
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     workers = []
@@ -224,14 +224,14 @@ def test_an_existing_table_is_refused_and_overwrite_removes_stale_files(tmp_path
     out = tmp_path / "t.npz"
     out.write_bytes(b"old table")
     (tmp_path / "t.holdout.csv").write_text("old")
-    cmd = [sys.executable, "-m", "twin.cli", "surrogate", "build", str(sweep), "--out", str(out),
+    cmd = [sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(sweep), "--out", str(out),
            "--checkpoint", str(tmp_path / "ck"), "--quiet"]
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--overwrite" in r.stderr, r.stderr
     assert not (tmp_path / "ck").exists()            # refused before any point ran
     r = subprocess.run(cmd + ["--overwrite"], cwd=REPO, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    from dem.surrogate import SurrogateTable
+    from milltwin.dem.surrogate import SurrogateTable
 
     assert SurrogateTable.load(out).outputs
     assert not (tmp_path / "t.holdout.csv").exists()
@@ -306,8 +306,8 @@ def test_holdout_errors_frame(tmp_path):
 def test_reading_a_sweep_runs_no_campaign(tmp_path, monkeypatch):
     """Reading a sweep file never runs a simulation: a sweep whose campaign is still to be made is read and
     checked, ``SweepSpec.from_toml`` refuses it naming liner.campaign, and only ``make_campaign`` runs it."""
-    import dem.sweep as sweep_mod
-    from dem.sweep import SweepFile
+    import milltwin.dem.sweep as sweep_mod
+    from milltwin.dem.sweep import SweepFile
 
     calls = []
 
@@ -336,7 +336,7 @@ def test_a_sweep_through_liggghts_records_its_engine(tmp_path):
     the engine of each point, carries power and torque (not the engine's wear), and its power grows with the
     filling as the charge's mass does. The engine is part of the sweep's hash (a checkpoint of the built-in
     engine's points is not reused)."""
-    from dem.sweep import evaluate_point
+    from milltwin.dem.sweep import evaluate_point
 
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()

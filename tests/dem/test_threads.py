@@ -3,7 +3,7 @@ import numba
 import numpy as np
 import pytest
 
-import dem
+from milltwin import dem
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2,

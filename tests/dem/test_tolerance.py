@@ -4,9 +4,9 @@ import sys
 
 import pytest
 
-import dem
-from dem import tolerance as T
-from dem.simulation import choose_time_step
+from milltwin import dem
+from milltwin.dem import tolerance as T
+from milltwin.dem.simulation import choose_time_step
 
 
 def row(p, v, speedup, power, wear=0.0, toe=0.0, shoulder=0.0):
@@ -73,6 +73,6 @@ def test_apply_scales_stiffness_time_step_slice_and_skin():
 
 
 def test_cli_refuses_a_tolerance_without_data(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "twin.cli", "dem", "run", "scenarios/cases/lab_ball_mill_305_phi20.toml",
+    p = subprocess.run([sys.executable, "-m", "milltwin.twin.cli", "dem", "run", "scenarios/cases/lab_ball_mill_305_phi20.toml",
                         "--out", str(tmp_path), "--quiet", "--tolerance", "0.5"], capture_output=True, text=True)
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "tolerance" in p.stderr

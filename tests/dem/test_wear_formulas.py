@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from millbase.errors import InputError
-from dem.wear import (FINNIE_PARAMETERS, LINER_STEELS, PA_PER_HV, SECONDS_PER_YEAR, acceleration_factor,
+from milltwin.millbase.errors import InputError
+from milltwin.dem.wear import (FINNIE_PARAMETERS, LINER_STEELS, PA_PER_HV, SECONDS_PER_YEAR, acceleration_factor,
                       accelerated_wear_factor_m3_per_J, archard_depth_m, archard_volume_m3,
                       finnie_angle_function, finnie_peak_angle_rad, finnie_volume_m3, finnie_wear_rate_m3_s,
                       liner_life_s, liner_steel, operating_time_s, plastic_flow_pressure_Pa,

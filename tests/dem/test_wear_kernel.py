@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from dem.case import WearSettings
-from dem.simulation import wear_rates_m3_s
+from milltwin.dem.case import WearSettings
+from milltwin.dem.simulation import wear_rates_m3_s
 
 D = 0.01
 R = D / 2
@@ -65,8 +65,8 @@ def test_finnie_single_oblique_impact(builders, angle_deg):
 
 def test_wear_by_angle_sums_to_the_segment_total(builders):
     # the same shear work, binned by where the contact is in the lab frame instead of by segment
-    from dem.case import MillCase
-    from dem.simulation import simulate
+    from milltwin.dem.case import MillCase
+    from milltwin.dem.simulation import simulate
 
     d = builders.case_dict(**{"numerics.spin_up_revolutions": 0.3, "numerics.measure_revolutions": 0.3})
     d["wear"] = {"models": ["archard", "finnie"], "archard_k_m3_per_J": 3e-6, "liner_hardness_HV": 500.0}

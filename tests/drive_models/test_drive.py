@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from millbase.errors import InputError
-from drive_models.drive import equilibrium, foc_drive, seed003_vf_drive
-from drive_models.drivetrain import (SEED003_MILL, DriveTrain, MillGeometry, MillLoad, mill_inertia,
+from milltwin.millbase.errors import InputError
+from milltwin.drive_models.drive import equilibrium, foc_drive, seed003_vf_drive
+from milltwin.drive_models.drivetrain import (SEED003_MILL, DriveTrain, MillGeometry, MillLoad, mill_inertia,
                                      seed003_drivetrain, seed003_load)
-from drive_models.motor import motor
-from drive_models.system import simulate, simulate_fixed_step
+from milltwin.drive_models.motor import motor
+from milltwin.drive_models.system import simulate, simulate_fixed_step
 
 RPM = 2 * math.pi / 60
 W_NOM = 13.69 * RPM           # seed 003 mill speed
@@ -182,7 +182,7 @@ def test_mill_inertia_from_geometry_and_liner_wear():
 
 def test_load_from_power_callable_and_morrell_fallback():
     load = seed003_load()
-    from millbase.empirical import critical_speed_rad_s, morrell_net_power_W
+    from milltwin.millbase.empirical import critical_speed_rad_s, morrell_net_power_W
 
     D = SEED003_MILL.inside_diameter_m()
     phi = W_NOM / float(critical_speed_rad_s(D))

@@ -10,9 +10,9 @@ import pytest
 pytest.importorskip("pythonfmu")
 pytest.importorskip("fmpy")
 
-from millbase.errors import InputError
-from drive_models.cli import add_cli
-from drive_models.fmu import export_fmu, python_reference, simulate_fmu
+from milltwin.millbase.errors import InputError
+from milltwin.drive_models.cli import add_cli
+from milltwin.drive_models.fmu import export_fmu, python_reference, simulate_fmu
 
 RPM = 2 * math.pi / 60
 
@@ -60,8 +60,8 @@ def test_fmu_matches_python_model(any_fmu, fidelity):
 
 def test_fmu_cosimulation_agrees_with_adaptive_solver():
     """The FMU's fixed 1 ms RK4 stepping against LSODA at rtol 1e-9 on the same profile."""
-    from drive_models.drive import equilibrium, seed003_vf_drive
-    from drive_models.system import simulate
+    from milltwin.drive_models.drive import equilibrium, seed003_vf_drive
+    from milltwin.drive_models.system import simulate
 
     t, sp = _profile()
     y, names = python_reference(t, sp, initial_mill_speed_rad_s=12.74 * RPM)
@@ -77,10 +77,12 @@ def test_fmu_cosimulation_agrees_with_adaptive_solver():
 def test_python_fmu_is_self_contained(py_fmu):
     names = zipfile.ZipFile(py_fmu).namelist()
     assert "modelDescription.xml" in names
-    for f in ("resources/drive_models/drive.py", "resources/drive_models/motor.py", "resources/millbase/errors.py",
-              "resources/millbase/empirical.py", "resources/millbase/__init__.py", "binaries/linux64/MillDrive.so"):
+    for f in ("resources/milltwin/__init__.py", "resources/milltwin/drive_models/drive.py",
+              "resources/milltwin/drive_models/motor.py", "resources/milltwin/millbase/errors.py",
+              "resources/milltwin/millbase/empirical.py", "resources/milltwin/millbase/__init__.py",
+              "binaries/linux64/MillDrive.so"):
         assert f in names
-    assert not any(n.startswith("resources/dem/") for n in names)      # the drive ships without the DEM package
+    assert not any(n.startswith("resources/milltwin/dem/") for n in names)   # the drive ships without the DEM package
     xml = zipfile.ZipFile(py_fmu).read("modelDescription.xml").decode()
     assert 'fmiVersion="2.0"' in xml and "CoSimulation" in xml
 
@@ -215,19 +217,19 @@ def test_python_fmu_runs_in_a_fresh_interpreter_from_its_own_resources(tmp_path)
     import subprocess
     import sys
 
-    from drive_models.fmu import export_fmu
+    from milltwin.drive_models.fmu import export_fmu
 
     fmu = export_fmu(tmp_path / "drive.fmu", native=False)
     code = ("import sys, fmpy;"
             f"r = fmpy.simulate_fmu(r'{fmu}', stop_time=1.0, output_interval=0.5);"
-            "print(sys.modules['drive_models'].__file__); print(r['mill_speed_rad_s'][-1])")
+            "print(sys.modules['milltwin.drive_models'].__file__); print(r['mill_speed_rad_s'][-1])")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
                        timeout=3600)   # a hang guard only: far beyond a loaded machine
     assert p.returncode == 0, p.stderr[-2000:]
     used, speed = p.stdout.strip().splitlines()[-2:]
     # the FMU put its resources first on sys.path: its bundled copy is used, even where milltwin is installed
-    assert used.replace("\\", "/").endswith("/resources/drive_models/__init__.py")
+    assert used.replace("\\", "/").endswith("/resources/milltwin/drive_models/__init__.py")
     assert float(speed) > 0
 
 
@@ -239,12 +241,12 @@ def test_any_scenarios_drive_exports_and_matches_its_python_model(tmp_path, caps
     of each signal's range (the same code, inputs and RK4 substeps), and fmpy validates it."""
     from fmpy.validation import validate_fmu
 
-    from dem import MillCase
-    from drive_models.drive import equilibrium
-    from drive_models.system import cosimulate
-    from twin.cli import main
-    from twin.drive_transient import build_drive
-    from twin.scenario import Scenario
+    from milltwin.dem import MillCase
+    from milltwin.drive_models.drive import equilibrium
+    from milltwin.drive_models.system import cosimulate
+    from milltwin.twin.cli import main
+    from milltwin.twin.drive_transient import build_drive
+    from milltwin.twin.scenario import Scenario
 
     scen = Path(__file__).resolve().parents[2] / "scenarios" / "sag_9480x4880_speed_ramp.toml"
     out = tmp_path / "sag.fmu"
@@ -284,10 +286,10 @@ def test_vector_controlled_drive_exports_natively(tmp_path):
     FMU says so), its trajectory equal to the Python drive's cosimulation to 1e-6 of each signal's range."""
     import fmpy
 
-    from drive_models.drive import equilibrium, foc_drive
-    from drive_models.drivetrain import seed003_drivetrain, seed003_load
-    from drive_models.motor import motor
-    from drive_models.system import cosimulate
+    from milltwin.drive_models.drive import equilibrium, foc_drive
+    from milltwin.drive_models.drivetrain import seed003_drivetrain, seed003_load
+    from milltwin.drive_models.motor import motor
+    from milltwin.drive_models.system import cosimulate
 
     m = motor("seed003_main_drive")
     system = foc_drive(m, seed003_drivetrain(), seed003_load())
@@ -339,8 +341,8 @@ def test_native_and_python_fmus_give_the_same_closed_loop(tmp_path, py_fmu):
     is continuous in them)."""
     import pandas as pd
 
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     scen = Path(__file__).resolve().parents[2] / "scenarios" / "mshts_5500x6500_closed_loop_fmu.toml"
     short = {"horizon.duration_h": 0.05, "disturbances.hardness_steps": [[0.02, 1.15]],
@@ -366,7 +368,7 @@ def test_native_library_is_compiled_once_and_a_damaged_cache_is_not_used(tmp_pat
     """The compiled library is kept under the hash of its sources: a second export of the same drive copies
     it (the same bytes), and a cached library whose checksum no longer matches is compiled again."""
     monkeypatch.setenv("MILLTWIN_CACHE_DIR", str(tmp_path / "cache"))
-    from drive_models.native_fmu import cache_dir
+    from milltwin.drive_models.native_fmu import cache_dir
 
     a = export_fmu(tmp_path / "a.fmu")
     (lib,) = cache_dir().glob("*.so")

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from millbase.errors import InputError
-from drive_models.motor import (MSL_AIM_SQUIRREL_CAGE, SEED003_NAMEPLATE, InductionMotorParams, Nameplate,
+from milltwin.millbase.errors import InputError
+from milltwin.drive_models.motor import (MSL_AIM_SQUIRREL_CAGE, SEED003_NAMEPLATE, InductionMotorParams, Nameplate,
                                 breakdown_torque_N_m, electrical_rhs, electromagnetic_torque, equivalent_circuit,
                                 fit_nameplate, motor, motor_system, rated_operating_point, steady_state_dq)
-from drive_models.system import simulate
+from milltwin.drive_models.system import simulate
 
 SQRT3 = math.sqrt(3.0)
 

@@ -6,7 +6,7 @@ outside it (200 currency/h per 0.01 of filling; :mod:`mpc_cases`).
 """
 import pytest
 
-from mpc import analytic_mill_table, seed003_plant
+from milltwin.mpc import analytic_mill_table, seed003_plant
 from mpc_cases import band_economics
 
 

@@ -5,9 +5,9 @@ holdup M [kg]. On the default charge (ball loading 0.30, ore at 1900 kg/m^3 stac
 :class:`millbase.charge.ChargeModel`) ``M = (J - 0.30) x 1900 kg/m^3 x V`` (V = 132.4 m^3 for the
 seed-003 mill: 0.01 of filling is 2.515 t), so every filling has one holdup and the numbers are equivalent.
 """
-from millbase.charge import ChargeModel
-from millbase.mill import MillDescription
-from mpc import EconomicSettings, OreSettings
+from milltwin.millbase.charge import ChargeModel
+from milltwin.millbase.mill import MillDescription
+from milltwin.mpc import EconomicSettings, OreSettings
 
 BAND_FILLING = (0.34, 0.46)          # charge filling [-] at the ends of the standard soft band
 PENALTY_PER_H_PER_0_01 = 200.0       # currency/h per 0.01 of filling outside the band

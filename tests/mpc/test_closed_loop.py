@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from mpc import (EKF, NMPC, Disturbances, FixedSpeed, MillSimulator, NMPCSettings, PowerPI, ReducedDrive,
+from milltwin.mpc import (EKF, NMPC, Disturbances, FixedSpeed, MillSimulator, NMPCSettings, PowerPI, ReducedDrive,
                  analytic_mill_table, run_closed_loop)
-from mpc.sim import truth_plant
-from mpc.tables import AnalyticMill
+from milltwin.mpc.sim import truth_plant
+from milltwin.mpc.tables import AnalyticMill
 
 
 # The SQP counts a solve over max_time_s (wall time) as a failure, and IPOPT stops at it (CPU time):
@@ -42,7 +42,7 @@ def test_runner_mass_and_energy_bookkeeping(plant):
 def test_power_pi_holds_its_power(plant):
     sim = MillSimulator(plant, ore_holdup_kg=plant.charge.holdup_at_filling(0.40))
     P_set = 2.45e6
-    from mpc import PISettings
+    from milltwin.mpc import PISettings
 
     ctl = PowerPI(plant, PISettings(power_setpoint_W=P_set, gain_rad_s_per_W=1e-7, integral_time_s=300.0))
     r = run_closed_loop(ctl, sim, None, Disturbances(power_noise_std_W=0.0), 3600.0, 30.0, seed=0)
@@ -92,8 +92,8 @@ def test_quick_stress(plant, stress_kit, seed):
 def test_fmu_drive_adaptor_matches_python_reduced_drive(plant, tmp_path):
     pytest.importorskip("pythonfmu")
     pytest.importorskip("fmpy")
-    from drive_models.fmu import export_fmu
-    from mpc import FmuDrive
+    from milltwin.drive_models.fmu import export_fmu
+    from milltwin.mpc import FmuDrive
 
     fmu = export_fmu(tmp_path / "drive.fmu")
     wc = plant.critical_speed_rad_s

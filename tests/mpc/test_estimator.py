@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from mpc import EKF, EKFSettings, Disturbances, FixedSpeed, MillSimulator, run_closed_loop
+from milltwin.mpc import EKF, EKFSettings, Disturbances, FixedSpeed, MillSimulator, run_closed_loop
 
 
 @pytest.mark.parametrize("use_weight", [True, False])

@@ -7,9 +7,9 @@ default charge (``plant.charge.holdup_at_filling``: ore stacked above the 0.30 b
 import numpy as np
 import pytest
 
-from dem.surrogate import SurrogateTable
-from mpc import MillPlant, NMPC, NMPCSettings, OreSettings
-from mpc.tables import seed003_mill_facts
+from milltwin.dem.surrogate import SurrogateTable
+from milltwin.mpc import MillPlant, NMPC, NMPCSettings, OreSettings
+from milltwin.mpc.tables import seed003_mill_facts
 from mpc_cases import band_economics, kg_per_filling
 
 FEED = 250 / 3.6            # kg/s
@@ -216,7 +216,7 @@ def test_gap_penalty_makes_the_sqp_hessian_positive_definite(plant, monkeypatch)
     positive definite (measured 0.5), as Finsler's lemma says for mu above that curvature. Margin: the
     smallest eigenvalue must be > 0 with the penalty and < -1 without it (-100 per unit of filling^2 on the
     holdup; so the test fails if either the problem or the convexification changes)."""
-    import mpc.nmpc as nm
+    import milltwin.mpc.nmpc as nm
 
     wc = plant.critical_speed_rad_s
     st = {"speed_rad_s": 0.7095 * wc, "ore_holdup_kg": plant.charge.holdup_at_filling(0.4832), "hardness": 1.198,
@@ -233,8 +233,8 @@ def test_sqp_alone_solves_a_stressed_transient(plant):
     0.50, 50.3 t, above its band and at the feeder's trip; hard ore) the SQP alone, without the IPOPT rescue,
     solves every step of a 10-minute closed loop with the EKF. With CasADi's diagonal regularisation it ran
     out of 100 iterations on such transients (9.7 % of the stress test's steps); exact-Hessian steps need 3-9."""
-    from mpc import EKF, Disturbances, MillSimulator, ReducedDrive, run_closed_loop
-    from mpc.sim import truth_plant
+    from milltwin.mpc import EKF, Disturbances, MillSimulator, ReducedDrive, run_closed_loop
+    from milltwin.mpc.sim import truth_plant
 
     wc = plant.critical_speed_rad_s
     ctl = NMPC(plant, NMPCSettings(max_time_s=NO_TIME_LIMIT_S, horizon=20, solver="sqp", rescue_with_ipopt=False))

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from millbase.errors import InputError
-from mpc import DriveLimits, EconomicSettings, MillPlant, NMPCSettings, OreSettings
-from mpc.plant import sx_interpolant
+from milltwin.millbase.errors import InputError
+from milltwin.mpc import DriveLimits, EconomicSettings, MillPlant, NMPCSettings, OreSettings
+from milltwin.mpc.plant import sx_interpolant
 
 
 def test_sx_interpolant_is_the_tables_spline(table):
@@ -130,7 +130,7 @@ def test_the_charge_can_be_given_as_a_filling_on_a_stacked_table(plant):
     """The controller, the EKF and the simulator take a charge filling where a caller has one (a stacked
     table: J = J_B + M / (rho V)), read as the same holdup; the closed-loop frame reports the table's
     filling beside the holdup."""
-    from mpc import EKF, MillSimulator, NMPC, NMPCSettings
+    from milltwin.mpc import EKF, MillSimulator, NMPC, NMPCSettings
 
     M = plant.charge.holdup_at_filling(0.40)
     ekf = EKF(plant, filling0=0.40)

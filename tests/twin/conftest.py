@@ -29,11 +29,11 @@ REGION_SHARES = {"shell": 0.3, "lifter_leading_face": 0.3, "lifter_top": 0.2, "l
 
 def analytic_twin_table(case, *, liner_life_h=8000.0, speeds=None, fillings=None, liner_states=None, wear_error=0.05,
                     reference_filling=None):
-    from dem.surrogate import mill_table_from_function
-    from dem.sweep import mill_meta
-    from millbase import table_schema as schema
-    from millbase.empirical import morrell_net_power_W
-    from millbase.mill import MillDescription
+    from milltwin.dem.surrogate import mill_table_from_function
+    from milltwin.dem.sweep import mill_meta
+    from milltwin.millbase import table_schema as schema
+    from milltwin.millbase.empirical import morrell_net_power_W
+    from milltwin.millbase.mill import MillDescription
 
     # the case's own mill, described as the DEM sweep describes it; here a new liner of which 60 % is
     # wearable, so that the worn mass fraction differs from the liner state
@@ -74,7 +74,7 @@ def analytic_table():
 @pytest.fixture(scope="session")
 def table_file(tmp_path_factory):
     """``table_file(case_path, **kw)`` -> path of a saved analytic table of that case (cached per call)."""
-    from dem import MillCase
+    from milltwin.dem import MillCase
 
     cache = {}
 
@@ -114,8 +114,8 @@ SHORT = {
 @pytest.fixture(scope="session")
 def shipped_runs(tmp_path_factory, table_file, request):
     """Run every shipped scenario once (short horizons); returns {file name: (summary, out dir, stand_in)}."""
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     done = {}
 

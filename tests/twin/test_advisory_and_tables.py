@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from dem.surrogate import SurrogateTable
-from twin.advisory import advise
-from twin.tables import Economics, MillFacts
+from milltwin.dem.surrogate import SurrogateTable
+from milltwin.twin.advisory import advise
+from milltwin.twin.tables import Economics, MillFacts
 
 FACTS = MillFacts(5.0, 6.0, math.sqrt(9.81 / 2.5), 3.0e4, 1.6e4, 7800.0, "test")
 ECON = Economics(0.08, 2e5, 0.25, 0.95, 6.0, 1.0, "useful_power_W")
@@ -30,7 +30,7 @@ def test_recommendation_is_the_cost_minimum():
     one grid spacing (the optimiser's tolerance is far finer than that)."""
     t = _table()
     a = advise(t, FACTS, ECON, filling_fraction=0.35, liner_state=0.1, band=(0.6, 0.85), candidates=11)
-    from twin.tables import operating_point
+    from milltwin.twin.tables import operating_point
 
     s = np.linspace(0.6, 0.85, 2001)
     c = operating_point(t, FACTS, ECON, s, 0.35, 0.1)["cost_per_t"]
@@ -56,7 +56,7 @@ def test_sx_interpolant_of_a_table_with_few_nodes_is_exact():
     """A cubic table with 2 and 3 nodes on some axes: the controller's SX spline (which needs >= 4 samples
     per axis and resamples the table's own spline to get them) evaluates the same to 1e-9 relative at
     random points (along each axis the spline is one polynomial, which the finer spline reproduces)."""
-    from mpc.plant import sx_interpolant
+    from milltwin.mpc.plant import sx_interpolant
 
     axes = {"speed_fraction_critical": np.array([0.65, 0.75, 0.85]), "filling_fraction": np.array([0.45, 0.65]),
             "liner_state": np.array([0.0, 0.3])}
@@ -85,7 +85,7 @@ def test_cost_per_tonne_error_is_propagated_from_the_tables_errors():
     for k_sd, expect in ((0.0, math.hypot(0.10, 0.04)), (0.2, math.sqrt(0.1 ** 2 + 0.04 ** 2 + 0.2 ** 2))):
         a = advise(t, FACTS, econ, filling_fraction=0.35, liner_state=0.1, band=(0.6, 0.85),
                    wear_scale_factor_rel_sd=k_sd)
-        from twin.tables import operating_point
+        from milltwin.twin.tables import operating_point
 
         p = operating_point(t, FACTS, econ, a.speed_fraction_critical, 0.35, 0.1)
         L = float(p["liner_cost_rate_per_s"] / (p["throughput_kg_s"] / 1000.0))

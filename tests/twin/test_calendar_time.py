@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from millbase.errors import InputError
-from twin.operating_history import from_csv
-from twin.scenario import parse_timestamp
+from milltwin.millbase.errors import InputError
+from milltwin.twin.operating_history import from_csv
+from milltwin.twin.scenario import parse_timestamp
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -43,8 +43,8 @@ def test_plant_csv_is_read_on_its_own_timestamps(tmp_path):
 def test_a_started_plan_is_dated(tmp_path):
     """The maintenance plan with a start: every time series carries ISO timestamps from it, and the relining
     date is the start plus the first relining's hours."""
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     sc = Scenario.from_toml(SCENARIOS / "mshts_5500x6500_maintenance.toml",
                             overrides={"start": "2027-01-01T06:00+03:00", "horizon.duration_h": 2000.0})

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.calibration import Measurements, calibrate, predict_state, read_measurements
-from twin.operating_history import from_schedule
-from twin.scenario import HistorySegment
-from millbase.errors import InputError
+from milltwin.twin.calibration import Measurements, calibrate, predict_state, read_measurements
+from milltwin.twin.operating_history import from_schedule
+from milltwin.twin.scenario import HistorySegment
+from milltwin.millbase.errors import InputError
 
 _spec = importlib.util.spec_from_file_location("_twin_ll", Path(__file__).with_name("test_liner_life.py"))
 _ll = importlib.util.module_from_spec(_spec)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from millbase.errors import InputError
-from twin.history import HistoryStore
+from milltwin.millbase.errors import InputError
+from milltwin.twin.history import HistoryStore
 
 
 def test_importing_the_same_measurements_twice_does_not_duplicate(tmp_path):
@@ -89,8 +89,8 @@ def test_runs_through_the_cli_are_recorded_and_feed_the_next_run(tmp_path, table
     """Two advisory runs on one store: both recorded; a third takes its liner state from the store."""
     from pathlib import Path
 
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     sc_path = Path(__file__).resolve().parents[2] / "scenarios" / "lab_ball_mill_305_advisory.toml"
     table = table_file(sc_path.parent / "cases" / "lab_ball_mill_305.toml")

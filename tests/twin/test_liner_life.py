@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from dem.surrogate import SurrogateTable
-from twin.liner_life import integrate
-from twin.operating_history import from_schedule
-from twin.scenario import HistorySegment
-from twin.tables import Economics, MillFacts
+from milltwin.dem.surrogate import SurrogateTable
+from milltwin.twin.liner_life import integrate
+from milltwin.twin.operating_history import from_schedule
+from milltwin.twin.scenario import HistorySegment
+from milltwin.twin.tables import Economics, MillFacts
 
 V_WEAR = 2.0                      # wearable liner volume [m^3]
 FACTS = MillFacts(5.0, 6.0, math.sqrt(9.81 / 2.5), 3.0e4, V_WEAR * 7800.0, 7800.0, "test")
@@ -99,7 +99,7 @@ def test_power_recorded_along_the_liner_state_falls_as_it_wears():
 def test_history_from_a_closed_loop_run_csv(tmp_path):
     """``source = "controller"``: the time series a closed-loop run wrote (time_s, mill_speed_rad_s,
     filling_fraction) is read linearly, speeds as fractions of critical, and repeated beyond its end."""
-    from twin.operating_history import from_csv
+    from milltwin.twin.operating_history import from_csv
 
     wc = 2.0
     p = tmp_path / "timeseries.csv"

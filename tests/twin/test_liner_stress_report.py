@@ -13,10 +13,10 @@ SHORT = {"horizon.duration_h": 500.0, "horizon.liner_time_step_h": 168.0, "horiz
 
 
 def test_the_maintenance_report_plots_peak_stress_against_liner_state(tmp_path):
-    from dem.surrogate import SurrogateTable
-    from dem.sweep import CAMPAIGN_STRESS
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.dem.surrogate import SurrogateTable
+    from milltwin.dem.sweep import CAMPAIGN_STRESS
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     t = SurrogateTable.load(REPO / "scenarios" / "tables" / "mshts_5500x6500.npz")
     rows = [{"liner_state": 0.0, "peak_von_mises_Pa": 4.1e6}, {"liner_state": 0.15, "peak_von_mises_Pa": 5.3e6},

@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from millbase.economics import CostModel
+from milltwin.millbase.economics import CostModel
 
 
 @pytest.fixture(scope="module")
 def setting():
-    import mpc
-    from mpc.tables import analytic_mill_table
-    from twin.tables import Economics, mill_facts
+    from milltwin import mpc
+    from milltwin.mpc.tables import analytic_mill_table
+    from milltwin.twin.tables import Economics, mill_facts
 
     t = analytic_mill_table()
     ore = mpc.OreSettings(specific_energy_kWh_t=6.0)
@@ -35,7 +35,7 @@ def test_advisory_and_plant_agree_at_the_same_point(setting, s, J, w, H):
     """Power, throughput, wear and cost per tonne agree to 1e-8 relative: the plant's SX spline is CasADi's
     interpolant through samples of the table's own spline, equal to it to about 1e-9 (tests/mpc), and the
     economic arithmetic is the same."""
-    from twin.tables import operating_point
+    from milltwin.twin.tables import operating_point
 
     t, plant, advisory, facts = setting
     op = operating_point(t, facts, advisory, s, J, w, hardness_factor=H)
@@ -58,8 +58,8 @@ def test_saturated_holdup_is_the_advisory_default(setting):
     1e-9 kg): within 1e-12 at a holdup of tonnes)."""
     import dataclasses
 
-    import mpc
-    from twin.tables import operating_point
+    from milltwin import mpc
+    from milltwin.twin.tables import operating_point
 
     t, plant, advisory, facts = setting
     saturated = dataclasses.replace(advisory, ball_filling_fraction=None, ore_bulk_density_kg_m3=None,

@@ -6,16 +6,16 @@ from pathlib import Path
 
 import pytest
 
-from millbase.empirical import charge_bulk_density_kg_m3
-from millbase.mill import MillDescription, critical_speed_rad_s
+from milltwin.millbase.empirical import charge_bulk_density_kg_m3
+from milltwin.millbase.mill import MillDescription, critical_speed_rad_s
 
 REPO = Path(__file__).resolve().parents[2]
 CASES = REPO / "scenarios" / "cases"
 
 
 def test_twin_and_plant_read_the_same_mill():
-    import mpc
-    from twin.tables import mill_facts
+    from milltwin import mpc
+    from milltwin.twin.tables import mill_facts
 
     t = mpc.tables.analytic_mill_table()
     plant = mpc.MillPlant(t, model="spline")
@@ -27,8 +27,8 @@ def test_twin_and_plant_read_the_same_mill():
 def test_sweep_meta_is_the_case_mill():
     """The table meta of a case (dem.sweep.mill_meta) describes the case's mill: exact values, since each
     is copied from the case or computed by the same expression."""
-    from dem import MillCase
-    from dem.sweep import mill_meta
+    from milltwin.dem import MillCase
+    from milltwin.dem.sweep import mill_meta
 
     case = MillCase.from_toml(CASES / "mshts_5500x6500_slice.toml")
     mill = MillDescription.from_meta(mill_meta(case))
@@ -42,7 +42,7 @@ def test_sweep_meta_is_the_case_mill():
 def test_charge_bulk_density_is_morrells_for_a_ball_charge():
     """A charge of steel balls only: the case's bulk density is Morrell's (1 - E) rho_b at E = 0.4, to
     rounding (1e-14: a weighted mean of one class)."""
-    from dem import MillCase
+    from milltwin.dem import MillCase
 
     case = MillCase.from_toml(CASES / "lab_ball_mill_305.toml")
     rho_b = case.materials[case.charge[0].material].density_kg_m3

@@ -12,7 +12,7 @@ SHORT = ["--set", "horizon.duration_h=500.0", "--set", "horizon.liner_time_step_
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "twin.cli", *map(str, args)], cwd=REPO, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "milltwin.twin.cli", *map(str, args)], cwd=REPO, capture_output=True,
                           text=True, env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
 
 

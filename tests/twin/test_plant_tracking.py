@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from millbase.errors import InputError
+from milltwin.millbase.errors import InputError
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = REPO / "scenarios"
@@ -25,7 +25,7 @@ DATA = SCENARIOS / "data" / "mshts_5500x6500_historian_week_SYNTHETIC"
 
 
 def _spec(path, policy=None, **tag_extra):
-    from twin.historian import BadDataPolicy, HistorianSpec, TagSpec
+    from milltwin.twin.historian import BadDataPolicy, HistorianSpec, TagSpec
 
     tags = {"speed": TagSpec("speed", "speed", "rpm", range=(0.0, 20.0), **tag_extra.get("speed", {})),
             "power": TagSpec("power", "power", "kW", range=(0.0, 6000.0)),
@@ -45,7 +45,7 @@ def _export(tmp_path, n=3 * 1440, zone="+08:00", seed=1):
 
 
 def _clean(tmp_path, df, policy=None, interval_s=60.0):
-    from twin.historian import clean, read_export
+    from milltwin.twin.historian import clean, read_export
 
     p = tmp_path / "export.csv"
     df.to_csv(p, index=False)
@@ -107,7 +107,7 @@ def test_irregular_samples_are_averaged_onto_the_interval():
 def test_a_parquet_export_reads_as_its_csv(tmp_path):
     """The same rows as Parquet, times as a zone-aware datetime column, give the same intervals; a Parquet
     time column without a zone is refused."""
-    from twin.historian import clean, read_export
+    from milltwin.twin.historian import clean, read_export
 
     df = _export(tmp_path, n=400)
     df.loc[50:55, "power"] = np.nan
@@ -140,7 +140,7 @@ def test_the_cli_exits_2_with_one_line_for_an_export_with_no_usable_power(tmp_pa
     df["JI-101 motor power [kW]"] = -5.0                    # every sample below the tag's range
     p = tmp_path / "dead.csv"
     df.to_csv(p, index=False)
-    r = subprocess.run([sys.executable, "-m", "twin.cli", "run", str(SCENARIO), "--out", str(tmp_path / "o"),
+    r = subprocess.run([sys.executable, "-m", "milltwin.twin.cli", "run", str(SCENARIO), "--out", str(tmp_path / "o"),
                         "--set", f"historian.file={p}"], capture_output=True, text=True, cwd=REPO,
                        env={**__import__("os").environ, "PYTHONPATH": str(REPO)})
     assert r.returncode == 2, r.stderr
@@ -150,9 +150,9 @@ def test_the_cli_exits_2_with_one_line_for_an_export_with_no_usable_power(tmp_pa
 
 @pytest.fixture(scope="module")
 def tracker_parts():
-    from twin.runner import check_inputs
-    from twin.scenario import Scenario
-    from twin.tables import load_table
+    from milltwin.twin.runner import check_inputs
+    from milltwin.twin.scenario import Scenario
+    from milltwin.twin.tables import load_table
 
     sc = Scenario.from_toml(SCENARIO)
     case = check_inputs(sc)
@@ -162,7 +162,7 @@ def tracker_parts():
 def test_the_policy_holds_skips_or_stops(tracker_parts):
     from dataclasses import replace
 
-    from twin.tracking import PlantTracker
+    from milltwin.twin.tracking import PlantTracker
 
     sc, case, t = tracker_parts
     pol = replace(sc.historian.policy, on_gap="hold", on_nan="skip", on_spike="stop", hold_max_s=120.0)
@@ -194,10 +194,10 @@ def test_a_liner_reading_pulls_the_tracked_state_towards_it(tracker_parts, tmp_p
     factor's uncertainty times the wear since the start)."""
     from dataclasses import replace
 
-    from twin.tracking import PlantTracker
+    from milltwin.twin.tracking import PlantTracker
 
     sc, case, t = tracker_parts
-    from twin.tables import mill_facts
+    from milltwin.twin.tables import mill_facts
 
     facts = mill_facts(t)
     # readings at 0, 1 and 2 operating hours after the start (the start at 1000 h); the last one says w = 0.16
@@ -230,8 +230,8 @@ def test_a_liner_reading_pulls_the_tracked_state_towards_it(tracker_parts, tmp_p
 
 @pytest.fixture(scope="module")
 def week(tmp_path_factory):
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     out = tmp_path_factory.mktemp("week")
     res = run(Scenario.from_toml(SCENARIO), out)
@@ -281,7 +281,7 @@ def test_the_tracker_recovers_the_hidden_bias_and_hardness_within_its_bands(week
     left out for 2 h, the filter's own lag). The bias the tracker can see is the table's hidden bias plus its
     own drive model's error (the dq motor's efficiency against the reduced drive's at one point): the truth
     is ``P_el,true - P_table,true / (eta_g eta_m)``."""
-    from twin.tracking import build_plant
+    from milltwin.twin.tracking import build_plant
 
     _, out = week
     sc, case, t = tracker_parts
@@ -326,7 +326,7 @@ def test_ekf_leaves_out_a_missing_measurement():
     """A missing power or weight is left out of the correction; with neither, the prediction stands: the
     random walks' variances (hardness, bias) grow by their process noise (the holdup's may shrink: its mass
     balance is stable, the Jacobian below 1)."""
-    import mpc
+    from milltwin import mpc
 
     plant = mpc.seed003_plant()
     ekf = mpc.EKF(plant, mpc.EKFSettings(power_bias_rate_std_W=10.0))
@@ -347,8 +347,8 @@ def test_advice_for_a_feed_is_the_slowest_speed_that_grinds_it(tracker_parts):
     slowest speed whose throughput reaches it (throughput there within 0.5 % of the feed); a feed no speed
     under the power limit grinds gives the most the limit allows; a limit no speed meets gives the speed
     drawing least (a tracker's advice never stops) instead of an input error."""
-    from twin.advisory import advise
-    from twin.tracking import PlantTracker
+    from milltwin.twin.advisory import advise
+    from milltwin.twin.tracking import PlantTracker
 
     sc, case, t = tracker_parts
     tr = PlantTracker(sc, case, t, sc.historian.policy)

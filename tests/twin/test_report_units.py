@@ -1,7 +1,7 @@
 """The report's engineering units (twin.report.display_unit): each scale against its SI conversion."""
 import pytest
 
-from twin.report import _num, display_unit
+from milltwin.twin.report import _num, display_unit
 
 
 @pytest.mark.parametrize("name, magnitude, expected", [
@@ -32,10 +32,10 @@ def test_a_site_template_restyles_the_report(tmp_path):
     a site banner and another colour), with the same content; a missing template is refused by name."""
     from pathlib import Path
 
-    from millbase.errors import InputError
-    from twin.report import TEMPLATE
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.millbase.errors import InputError
+    from milltwin.twin.report import TEMPLATE
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     scen = Path(__file__).resolve().parents[2] / "scenarios" / "lab_ball_mill_305_advisory.toml"
     site = tmp_path / "site.html.j2"

@@ -121,7 +121,7 @@ def test_shipped_scenario_runs_and_writes_its_files(name, shipped_runs):
 
 def test_maintenance_plan_physics(shipped_runs):
     """Power follows the table as the liner wears until relining; the band brackets the nominal date."""
-    from twin.tables import load_table
+    from milltwin.twin.tables import load_table
 
     summary, out, _ = shipped_runs("mshts_5500x6500_maintenance.toml")
     df = pd.read_csv(out / "liner_life.csv")
@@ -145,11 +145,12 @@ def test_maintenance_plan_physics(shipped_runs):
 
 _PROBE = r"""
 import sys, json
-from twin.scenario import Scenario
-from twin.runner import run
+from milltwin.twin.scenario import Scenario
+from milltwin.twin.runner import run
 sc = Scenario.from_toml(sys.argv[1], overrides=json.loads(sys.argv[2]))
 run(sc, sys.argv[3])
-mods = sorted(m for m in sys.modules if m.split('.')[0] in ('mpc', 'drive_models', 'twin', 'dem'))
+mods = sorted(m[len('milltwin.'):] for m in sys.modules
+              if m.startswith('milltwin.') and m.split('.')[1] in ('mpc', 'drive_models', 'twin', 'dem'))
 print(json.dumps(mods))
 """
 

@@ -43,7 +43,7 @@ def _port():
 
 
 def _slice(tmp_path, rows):
-    from twin.historian import parse_times
+    from milltwin.twin.historian import parse_times
 
     df = pd.read_csv(EXPORT, comment="#", nrows=rows)
     t, _ = parse_times(df["time"])
@@ -94,13 +94,13 @@ class Running:
         self.mills = []
 
     async def start_plant(self, at=0):
-        from twin.opcua_replay import plant_server
+        from milltwin.twin.opcua_replay import plant_server
 
         self.server, self.nodes, _ = await plant_server(self.sc.service.endpoint, SIGNALS, initial=(
             self.times[at], {s: self.cols[s][at] for s in SIGNALS}), **self.plant_kw)
 
     async def start_service(self):
-        from twin import service
+        from milltwin.twin import service
 
         self.stop = asyncio.Event()
         self.task = asyncio.create_task(service.serve([self.sc], ready=self.mills.extend, stop=self.stop))
@@ -108,7 +108,7 @@ class Running:
         await _until(lambda: self.mills[0].health == "ok", 30)
 
     async def play(self, a, b, bad=None, pace_s=0.0):
-        from twin.opcua_replay import play
+        from milltwin.twin.opcua_replay import play
 
         await play(self.nodes, self.times[a:b], {s: c[a:b] for s, c in self.cols.items()}, bad=bad, pace_s=pace_s)
 
@@ -128,7 +128,7 @@ class Running:
 
 def _stored(sc):
     """The service's store: (advice given, events)."""
-    from twin.service import StateStore
+    from milltwin.twin.service import StateStore
 
     st = StateStore(sc.service.state_store)
     try:
@@ -138,15 +138,15 @@ def _stored(sc):
 
 
 def _scenario(ov):
-    from twin.scenario import Scenario
+    from milltwin.twin.scenario import Scenario
 
     return Scenario.from_toml(SCENARIO, overrides=ov)
 
 
 def _replay_advice(sc):
-    from twin.runner import check_inputs
-    from twin.tables import load_table
-    from twin.tracking import replay
+    from milltwin.twin.runner import check_inputs
+    from milltwin.twin.tables import load_table
+    from milltwin.twin.tracking import replay
 
     case = check_inputs(sc)
     fr, adv, data, tr = replay(sc, case, load_table(sc.mill.table_path, case))
@@ -248,7 +248,7 @@ def test_a_tag_that_disappears_closes_its_intervals_as_gaps(tmp_path):
         await _until(lambda: r.mills[0].intervals >= 80, 60)
         await r.server.delete_nodes([r.nodes["sound"]])          # the sound tag is removed from the server
         cols = {s: c for s, c in r.cols.items() if s != "sound"}
-        from twin.opcua_replay import play
+        from milltwin.twin.opcua_replay import play
 
         await play({s: r.nodes[s] for s in cols}, r.times[100:260], {s: c[100:260] for s, c in cols.items()},
                    pace_s=0.03)
@@ -289,7 +289,7 @@ def test_sigterm_saves_the_state_and_a_restart_resumes_it(tmp_path):
         await r.start_plant()
 
         async def start():
-            p = await asyncio.create_subprocess_exec(sys.executable, "-m", "twin.cli", "serve", str(SCENARIO), *sets,
+            p = await asyncio.create_subprocess_exec(sys.executable, "-m", "milltwin.twin.cli", "serve", str(SCENARIO), *sets,
                                                      cwd=str(REPO), env=env, stdout=asyncio.subprocess.PIPE,
                                                      stderr=asyncio.subprocess.PIPE)
             return p
@@ -473,7 +473,7 @@ def test_the_plant_setpoint_is_written_only_when_enabled(tmp_path, enabled):
 
 
 def _cli(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "twin.cli", *map(str, args)], cwd=REPO, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "milltwin.twin.cli", *map(str, args)], cwd=REPO, capture_output=True, text=True,
                           env={**os.environ, "PYTHONPATH": str(REPO), **(env or {})}, timeout=120)
 
 

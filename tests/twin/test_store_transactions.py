@@ -20,8 +20,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from millbase.errors import InputError
-from twin.history import HistoryStore, StoreChanged
+from milltwin.millbase.errors import InputError
+from milltwin.twin.history import HistoryStore, StoreChanged
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "scenarios" / "mshts_5500x6500_maintenance.toml"
@@ -31,7 +31,7 @@ ENV = {**os.environ, "PYTHONPATH": str(REPO), "NUMBA_NUM_THREADS": "1"}
 
 
 def _cli(args, **kw):
-    return subprocess.run([sys.executable, "-m", "twin.cli", *map(str, args)], cwd=REPO, env=ENV,
+    return subprocess.run([sys.executable, "-m", "milltwin.twin.cli", *map(str, args)], cwd=REPO, env=ENV,
                           capture_output=True, text=True, **kw)
 
 
@@ -71,7 +71,7 @@ def _killed_run(tmp_path, patch: str, args):
         def die(*a, **k):
             os.kill(os.getpid(), signal.SIGKILL)
         setattr(m, {name!r}, die)
-        from twin.cli import main
+        from milltwin.twin.cli import main
         main({[str(a) for a in args]!r})
     """)
     return subprocess.run([sys.executable, "-c", code], cwd=REPO, env=ENV, capture_output=True, text=True)
@@ -80,7 +80,7 @@ def _killed_run(tmp_path, patch: str, args):
 SHORT = {"horizon.duration_h": 2000.0, "horizon.liner_time_step_h": 168.0, "horizon.profile_steps": 3}
 
 
-@pytest.mark.parametrize("kill_at", ["twin.calibration:calibrate", "twin.history:HistoryStore._insert_state"])
+@pytest.mark.parametrize("kill_at", ["milltwin.twin.calibration:calibrate", "milltwin.twin.history:HistoryStore._insert_state"])
 def test_a_run_killed_mid_run_leaves_the_store_and_the_result_as_they_were(tmp_path, kill_at):
     """Killed during its calibration (after reading and checking the measurements) or inside its
     commit (after the measurements' rows, before the state's): no row of the run is in the store, no
@@ -139,8 +139,8 @@ def test_the_same_plan_twice_does_not_move_the_current_state(tmp_path):
     db = tmp_path / "h.sqlite"
     with HistoryStore(db) as st:
         st.record_liner_state(MILL, 0.053, basis="inspection")
-    from twin.runner import run
-    from twin.scenario import Scenario
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
 
     ends = []
     for name in ("p1", "p2"):
@@ -164,7 +164,7 @@ def _tracked(db, csv, hours):
     """The shipped plan turned into tracking: its operating history is the recorded plant operation."""
     import tomllib
 
-    from twin.scenario import Scenario, apply_overrides
+    from milltwin.twin.scenario import Scenario, apply_overrides
 
     data = tomllib.loads(SCENARIO.read_text())
     data["operating_history"] = {"source": "csv", "csv": str(csv), "repeat": False}
@@ -176,7 +176,7 @@ def _tracked(db, csv, hours):
 def test_recorded_operation_advances_the_state_once(tmp_path):
     """A maintenance run over recorded plant operation (csv, no repeat) is tracking: its end state
     becomes the current state; the same recording applied again is refused (it would count twice)."""
-    from twin.runner import run
+    from milltwin.twin.runner import run
 
     db = tmp_path / "h.sqlite"
     with HistoryStore(db) as st:
@@ -223,7 +223,7 @@ def test_a_run_built_on_a_state_changed_meanwhile_is_refused(tmp_path):
 
 WRITER = """
 import sys
-from twin.history import HistoryStore, StoreChanged
+from milltwin.twin.history import HistoryStore, StoreChanged
 db, n = sys.argv[1], int(sys.argv[2])
 done = refused = 0
 with HistoryStore(db) as st:

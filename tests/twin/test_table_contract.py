@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from millbase import table_schema as schema
-from millbase.errors import InputError
+from milltwin.millbase import table_schema as schema
+from milltwin.millbase.errors import InputError
 
 REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("dem", "mpc", "twin", "drive_models", "benchmarks")
@@ -75,8 +75,8 @@ def test_the_scan_sees_an_undeclared_name():
 
 
 def test_profile_regions_are_the_schema_regions():
-    from dem.liner import REGION_LEADING, REGION_NAMES, REGION_SHELL, REGION_TOP, REGION_TRAILING
-    from twin.profiles import _REGION_OUTPUTS
+    from milltwin.dem.liner import REGION_LEADING, REGION_NAMES, REGION_SHELL, REGION_TOP, REGION_TRAILING
+    from milltwin.twin.profiles import _REGION_OUTPUTS
 
     assert set(_REGION_OUTPUTS) == set(schema.REGION_WEAR.values())
     assert REGION_NAMES == schema.LINER_REGIONS
@@ -87,14 +87,14 @@ def test_profile_regions_are_the_schema_regions():
 
 
 def test_engine_pair_types_are_the_schema_pair_types():
-    from dem._kernels import PAIR_TYPES, SPEC_COMPONENTS
+    from milltwin.dem._kernels import PAIR_TYPES, SPEC_COMPONENTS
 
     assert PAIR_TYPES == schema.PAIR_TYPES and SPEC_COMPONENTS == schema.SPECTRUM_COMPONENTS
 
 
 def test_writer_refuses_undeclared_names_and_sets_units():
-    from mpc.tables import seed003_mill_facts
-    from dem.surrogate import mill_table_from_function
+    from milltwin.mpc.tables import seed003_mill_facts
+    from milltwin.dem.surrogate import mill_table_from_function
 
     axes = {k: np.linspace(0.3, 0.8, 4) for k in schema.STANDARD_AXES}
     meta = seed003_mill_facts()
@@ -110,9 +110,9 @@ def test_writer_refuses_undeclared_names_and_sets_units():
 
 
 def test_tables_of_the_writers_pass_the_readers_check(analytic_table):
-    from dem import MillCase
-    from mpc.tables import analytic_mill_table
-    from twin.tables import check_table
+    from milltwin.dem import MillCase
+    from milltwin.mpc.tables import analytic_mill_table
+    from milltwin.twin.tables import check_table
 
     case = MillCase.from_toml(REPO / "scenarios" / "cases" / "mshts_5500x6500_slice.toml")
     for t in (analytic_mill_table(), analytic_table(case)):
@@ -126,10 +126,10 @@ def test_lifter_faces_wear_in_a_maintenance_plan(analytic_table, monkeypatch):
     worn volume: the faces' regional rates over the rates of the regions the profile still has (fixed shares
     in tests/twin/conftest.py), to rounding (1e-12 relative: the split is a ratio of sums of a few hundred
     positive terms). With the face output unread (the old bug) the faces got no share of a regional split."""
-    import dem.profile_evolution as pe
-    from dem import MillCase
-    from dem.liner import REGION_LEADING, REGION_NAMES, REGION_TRAILING
-    from twin.profiles import profile_series
+    import milltwin.dem.profile_evolution as pe
+    from milltwin.dem import MillCase
+    from milltwin.dem.liner import REGION_LEADING, REGION_NAMES, REGION_TRAILING
+    from milltwin.twin.profiles import profile_series
 
     case = MillCase.from_toml(REPO / "scenarios" / "cases" / "mshts_5500x6500_slice.toml")
     t = analytic_table(case)
@@ -166,10 +166,10 @@ def test_profile_series_follows_the_tables_campaign_profiles(analytic_table):
     height to rounding), and wears on from the last of them only beyond the campaign's last state."""
     import dataclasses
 
-    from dem import MillCase
-    from dem.profile_evolution import evolve_profile, lifter_geometry
-    from dem.sweep import CAMPAIGN_PROFILES, campaign_profiles_record
-    from twin.profiles import profile_series
+    from milltwin.dem import MillCase
+    from milltwin.dem.profile_evolution import evolve_profile, lifter_geometry
+    from milltwin.dem.sweep import CAMPAIGN_PROFILES, campaign_profiles_record
+    from milltwin.twin.profiles import profile_series
 
     case = MillCase.from_toml(REPO / "scenarios" / "cases" / "mshts_5500x6500_slice.toml")
     t = analytic_table(case)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from twin.cli import main
+from milltwin.twin.cli import main
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
