@@ -121,3 +121,19 @@ def test_a_stopped_campaign_keeps_its_steps_and_resumes_bit_identical(tmp_path, 
     assert main(args + ["--out", str(out), "--overwrite"]) == 0
     assert not (out / "stale.txt").exists()
     assert (out / "campaign.csv").read_bytes() == (ref / "campaign.csv").read_bytes()
+
+
+def test_resume_points_pickled_under_the_old_package_names_still_load():
+    """A resume point written before the packages moved under milltwin names its classes dem.liner... ;
+    it loads as the milltwin classes (the same values)."""
+    import pickle
+
+    from milltwin.dem.campaign import load_resume_pickle
+    from milltwin.dem.liner import LinerProfile
+
+    prof = LinerProfile(np.array([[0.1, 0.0], [0.0, 0.1]]), np.array([0, 1], np.int8), np.array([0, 0], np.int32))
+    new = pickle.dumps({"profile": prof}, protocol=0)
+    old = new.replace(b"milltwin.dem.liner", b"dem.liner")
+    assert b"milltwin" not in old
+    got = load_resume_pickle(old)["profile"]
+    assert type(got) is LinerProfile and np.array_equal(got.nodes_m, prof.nodes_m)
