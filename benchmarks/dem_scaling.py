@@ -31,6 +31,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
+from milltwin.dem import _kernels as K  # noqa: E402
 from milltwin.dem import Simulation  # noqa: E402
 from dem_coarse_grain import sag_slice  # noqa: E402
 
@@ -57,7 +58,7 @@ def repeated(sim, copies, threads=1):
                      classes=np.tile(sim.classes, copies), velocities_m_s=np.tile(sim.vel, (copies, 1)),
                      threads=threads)
     out.omg[:] = np.tile(sim.omg, (copies, 1))
-    out.state[0] = sim.state[0]
+    out.state[K.S_ANGLE] = sim.state[K.S_ANGLE]
     out.initial_forces(case.speed_rad_s)
     return out
 
@@ -86,7 +87,7 @@ def main(argv=None):
         sim = repeated(base, max(1, int(round(n / base.n))))
         case = sim.case
         sim.run(a.warm_steps, case.speed_rad_s)
-        builds0 = sim.state[1]
+        builds0 = sim.state[K.S_REBUILDS]
         walls, cpus, smps = [], [], []
         for _r in range(a.repeats):
             t = time.perf_counter()
@@ -102,7 +103,7 @@ def main(argv=None):
                      "steps": a.steps, "wall_s": wall, "cpu_s": cpu, "particle_steps_per_s": sim.n * a.steps / cpu,
                      "ns_per_particle_step": 1e9 * cpu / (sim.n * a.steps), "pairs_per_particle": pairs / sim.n,
                      "contacts_per_particle": float(np.mean(smp[:, 5] + smp[:, 6])) / sim.n,
-                     "steps_per_list_build": a.steps * a.repeats / max(1.0, sim.state[1] - builds0),
+                     "steps_per_list_build": a.steps * a.repeats / max(1.0, sim.state[K.S_REBUILDS] - builds0),
                      "cpu_s_runs": cpus,
                      "list_capacity_per_particle": sim.nb_j.size / sim.n, "bytes_per_particle": sum(b.values()) / sim.n,
                      "largest": sorted(((k, v / sim.n) for k, v in b.items()), key=lambda kv: -kv[1])[:6]})

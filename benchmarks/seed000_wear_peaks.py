@@ -47,6 +47,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
+from milltwin.dem import _kernels as K  # noqa: E402
 from milltwin.dem import MillCase  # noqa: E402
 from milltwin.dem.case import WearSettings  # noqa: E402
 from milltwin.dem.liner import REGION_NAMES  # noqa: E402
@@ -91,7 +92,7 @@ def measure_revolution(sim: Simulation, case: MillCase, fraction: float, bar) ->
     nbins = int(round(360.0 / BIN_DEG))
     acc = np.zeros((2, 2, nbins))                 # (lifter 0 | shell 1, shear | finnie, bin)
     sim.reset_accumulators()
-    sim.state[5] = 0.0
+    sim.state[K.S_TORQUE_SUM] = 0.0
     prev = sim.seg_t.sum(axis=0).copy()
     steps = 0
     for _ in range(n_reads):
@@ -117,7 +118,7 @@ def measure_revolution(sim: Simulation, case: MillCase, fraction: float, bar) ->
         for model, r in wear_rates_m3_s(case, acc[g, 0] / t_bin, acc[g, 1] / t_bin).items():
             # wear rate of the slice's whole liner while it sits at that angle [m^3/s]
             rates[f"{name}_{model}_m3_s"] = r.tolist()
-    return {"rates": rates, "net_power_W": float(sim.state[5] / steps * w), "time_s": t}
+    return {"rates": rates, "net_power_W": float(sim.state[K.S_TORQUE_SUM] / steps * w), "time_s": t}
 
 
 def analyse(revs: list[dict], toe_deg: float) -> dict:

@@ -23,23 +23,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
 
 DATA = ROOT / "tests" / "dem" / "data"
-SWEEP = """
-name = "threads"
-case = "{case}"
-slice_length_m = 0.036
-[axes]
-speed_fraction_critical = [0.5, 0.7]
-filling_fraction = [0.2, 0.3]
-liner_state = "campaign"
-[liner]
-campaign = "{campaign}"
-[numerics]
-settle_s = 0.05
-spin_up_revolutions = 0.1
-[measure]
-blocks = 2
-block_revolutions = {rev}
-"""
+SWEEP = (DATA / "small.sweep.toml.in").read_text()      # the test sweep's file (2 x 2 x campaign states)
 
 
 def main(argv=None):
@@ -56,7 +40,9 @@ def main(argv=None):
 
     work = Path(tempfile.mkdtemp(prefix="sweep_threads_"))
     f = work / "threads.sweep.toml"
-    f.write_text(SWEEP.format(case=DATA / "small_mill.toml", campaign=DATA / "small_campaign", rev=a.block_revolutions))
+    text = SWEEP.format(case=DATA / "small_mill.toml", campaign=DATA / "small_campaign")
+    assert "block_revolutions = 0.1" in text
+    f.write_text(text.replace("block_revolutions = 0.1", f"block_revolutions = {a.block_revolutions!r}"))
     spec = SweepSpec.from_toml(f)
     pts = spec.grid_points()[:a.points]
     load0 = machine.load_average()

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import namedtuple
 
 import numba
 import numpy as np
@@ -42,6 +43,43 @@ from ._mesh_kernels import MESH_SLOTS, _owns_vertex, mesh_candidates, update_pos
 # dask worker run sweep points at once (OpenMP and TBB accept parallel regions from several threads).
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
+# ------------------------------------------------------------------------------------------------
+# The kernels' arguments, grouped: numba passes a named tuple of arrays as one argument, and a field
+# is found by its name, so two arrays of the same dtype cannot be swapped by position. Built per call
+# by dem.simulation.Simulation (arrays that grow are replaced there).
+# ------------------------------------------------------------------------------------------------
+Bodies = namedtuple("Bodies", "pos vel omg force torque radius mass inertia inv_mass inv_inertia mat cls kind zimage "
+                              "pos_ref")
+"""Per particle: position [m] (n, 3), velocity [m/s], angular velocity [rad/s], force [N], torque [N m],
+radius [m], mass [kg], moment of inertia [kg m^2], 1 / mass, 1 / inertia, material row, size class, pair
+type (0 ball, 1 rock), periodic images crossed in z, position at the last neighbour-list build [m]."""
+ContactLaw = namedtuple("ContactLaw", "law ystar gstar kn_lin kt_lin gcoef mu mu_r liner_mat")
+"""The contact law and its pair tables (``dem.contact``): law code, effective Young's and shear moduli
+[Pa], linear stiffnesses [N/m], damping coefficients, sliding and rolling friction, the liner's material row."""
+LinerArrays = namedtuple("LinerArrays", "seg_a seg_b seg_n seg_len vertex_convex bin_start bin_items bin_rmin "
+                                        "r_inner_min finnie_k")
+"""The liner polyline in the drum frame: segment ends [m], inward normals, lengths [m], convex vertices,
+the angular bins of segments with their smallest radius [m], the smallest radius of the liner [m], and
+Finnie's force ratio K of the impact-wear driver."""
+Pairs = namedtuple("Pairs", "nb_start nb_j nb_hist")
+"""The half neighbour list in use: row starts, partners, tangential-spring histories."""
+ListBuild = namedtuple("ListBuild", "nb_start_b nb_j_b nb_hist_b cell_of cell_count cell_first cell_items")
+"""Where a neighbour list is built (a second list, swapped in by copy) and its cell grid."""
+WallContacts = namedtuple("WallContacts", "wall_seg wall_hist wall_hist_new")
+"""Particle-liner contact slots: segment of each slot, its tangential history, and the new histories."""
+Tallies = namedtuple("Tallies", "seg_t aw_t spec_t cspec_t spec_par coord free_steps")
+"""Accumulators, per thread where the first axis is the thread: liner-segment work and impulses, the same
+by angle, collision spectra by pair type and by size class with their bin parameters, contacts per
+particle, steps since each particle's last contact."""
+Scratch = namedtuple("Scratch", "fbuf cbuf dbuf scr scr_i scr_g scr_c scr_gin scr_gout bounds remote_idx")
+"""Per-thread work space of the force pass (see :func:`compute_forces`) and its block plan."""
+
+# ``state`` (float64[8]) of :func:`run_steps`, by field
+S_ANGLE, S_REBUILDS, S_PAIRS, S_STATUS, S_STEPS, S_TORQUE_SUM, S_MAX_OVERLAP, S_SAMPLES = range(8)
+# its status codes
+STATUS_OK, STATUS_LIST_FULL, STATUS_OVERLAP, STATUS_NONFINITE = range(4)
+
 
 LAW_HERTZ = 0
 LAW_LINEAR = 1
@@ -1146,16 +1184,8 @@ def _finish(i, fx, fy, fz, tx, ty, tz, cc, mass, gravity, force, torque, coord, 
 
 
 @njit(cache=True, error_model="numpy", nogil=True, parallel=True)
-def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
-                   nb_start, nb_j, nb_hist,
-                   law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r,
-                   liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex,
-                   bin_start, bin_items, bin_rmin, r_inner_min, theta, omega_drum,
-                   wall_seg, wall_hist, wall_hist_new, seg_t, aw_t, finnie_k, kind,
-                   cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps, want_energy, diag,
-                   fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, kick_half_dt, drift_dt,
-                   zimage, pos_ref, disp_buf, bounds, remote_idx, n_remote, scr_c, scr_gin, scr_gout, mk,
-                   shell_turns):
+def compute_forces(bodies, contact, liner, pairs, walls, tallies, scratch, mk, length, gravity, theta,
+                   omega_drum, dt, want_energy, diag, kick_half_dt, drift_dt, disp_buf, n_remote, shell_turns):
     """Contact and body forces on every particle for the current positions and velocities; with
     ``kick_half_dt`` != 0 also the closing half kick of velocity Verlet (v += F / m x kick_half_dt), and
     with ``drift_dt`` != 0 the opening half kick and the drift of the next step as well (one pass over
@@ -1187,6 +1217,13 @@ def compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
     (bins over [-pi, pi) from the downward vertical, counter-clockwise); ``spec_t[t]`` and ``cspec_t[t]``
     the spectra of finished contacts by pair type (``kind``: 0 ball, 1 rock) and by size class.
     """
+    pos, vel, omg, force, torque, radius, mass, inertia, inv_mass, inv_inertia, mat, cls, kind, zimage, pos_ref = bodies
+    law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, liner_mat = contact
+    seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin, r_inner_min, finnie_k = liner
+    nb_start, nb_j, nb_hist = pairs
+    wall_seg, wall_hist, wall_hist_new = walls
+    seg_t, aw_t, spec_t, cspec_t, spec_par, coord, free_steps = tallies
+    fbuf, cbuf, dbuf, scr, scr_i, scr_g, scr_c, scr_gin, scr_gout, bounds, remote_idx = scratch
     half = 0.5 * length
     nt = fbuf.shape[0]
     nh = nb_hist.shape[1]
@@ -1554,39 +1591,44 @@ def take_list(npairs, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b, po
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
-              pos, vel, omg, force, torque, radius, mass, inertia, inv_mass, inv_inertia, mat, zimage,
-              pos_ref, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b,
-              cell_of, cell_count, cell_first, cell_items,
-              law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r,
-              liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin,
-              r_inner_min, omega_drum, wall_seg, wall_hist, wall_hist_new, seg_t,
-              aw_t, finnie_k, kind, cls, spec_t, cspec_t, spec_par, coord, free_steps, free_min_steps,
-              sample_every, sample_out, angle_hist, r_ann_in, r_ann_out,
-              omega_tol, phi_prev, phi_turned, overlap_limit, state, fbuf, cbuf, dbuf, scr, scr_i, scr_g,
-              bounds, remote_idx, scr_c, scr_gin, scr_gout, mk, shell_turns):
+def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size, bodies, contact, liner, pairs,
+              build, walls, tallies, scratch, mk, omega_drum, free_min_steps, sample_every, sample_out,
+              angle_hist, r_ann_in, r_ann_out, omega_tol, phi_prev, phi_turned, overlap_limit, state,
+              shell_turns):
     """Advance up to ``nsteps`` velocity-Verlet steps (kick-drift-kick). ``mk``: the mesh walls
     (:data:`dem._mesh_kernels.MeshArrays`; empty arrays when there are none), posed each step.
     ``shell_turns``: 1.0 when the liner polyline turns with the drum (a tumbling mill), 0.0 when it stands
     (the chamber of a vertical mill, whose ``drum`` meshes, the screw, turn at ``omega_drum``); the drive's
     torque then comes from the turning meshes alone.
 
-    ``state`` (float64[8]): [0] drum angle [rad], [1] list rebuilds, [2] pairs in list, [3] status
-    (0 ok, 1 list too small: grow it and call again, 2 overlap above ``overlap_limit``, 3 non-finite
-    force), [4] steps done in this call, [5] running sum of drum torque over all steps [N m],
-    [6] largest overlap / radius seen, [7] samples written so far.
+    ``state`` (float64[8], fields ``S_*``): ``S_ANGLE`` drum angle [rad], ``S_REBUILDS`` list rebuilds,
+    ``S_PAIRS`` pairs in list, ``S_STATUS`` (``STATUS_OK``; ``STATUS_LIST_FULL``: grow the list and call
+    again; ``STATUS_OVERLAP``: overlap above ``overlap_limit``; ``STATUS_NONFINITE``: a non-finite force),
+    ``S_STEPS`` steps done in this call, ``S_TORQUE_SUM`` running sum of drum torque over all steps [N m],
+    ``S_MAX_OVERLAP`` largest overlap / radius seen, ``S_SAMPLES`` samples written so far.
+    The arrays come in the named groups above (``bodies``: :data:`Bodies`, ``contact``: :data:`ContactLaw`,
+    ``liner``: :data:`LinerArrays`, ``pairs``/``build``: :data:`Pairs`/:data:`ListBuild`, ``walls``,
+    ``tallies``, ``scratch``).
     ``sample_out`` rows, one per ``sample_every`` steps counted from ``step0``:
     0 time-mean drum torque over the interval [N m], 1 sum m x [kg m], 2 sum m y [kg m],
     3 particles in free flight, 4 particles turning with the shell, 5 pair contacts,
     6 liner contacts, 7 elastic energy [J], 8 kinetic energy [J], 9 potential energy m g y [J].
     The forces in ``force``/``torque`` on entry must belong to the current positions.
     """
+    pos, vel, omg, force, torque, radius, mass, inertia, inv_mass, inv_inertia, mat, cls, kind, zimage, pos_ref = bodies
+    law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, liner_mat = contact
+    seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin, r_inner_min, finnie_k = liner
+    nb_start, nb_j, nb_hist = pairs
+    nb_start_b, nb_j_b, nb_hist_b, cell_of, cell_count, cell_first, cell_items = build
+    wall_seg, wall_hist, wall_hist_new = walls
+    seg_t, aw_t, spec_t, cspec_t, spec_par, coord, free_steps = tallies
+    fbuf, cbuf, dbuf, scr, scr_i, scr_g, scr_c, scr_gin, scr_gout, bounds, remote_idx = scratch
     diag = np.zeros(N_DIAG)
-    theta = state[0]
+    theta = state[S_ANGLE]
     skin_half_sq = (0.5 * skin) ** 2
     half_dt = 0.5 * dt
     tsum = 0.0
-    nsample = int(state[7])
+    nsample = int(state[S_SAMPLES])
     interval_sum = 0.0
     interval_n = 0
     disp_buf = np.empty(pos.shape[0])
@@ -1607,32 +1649,26 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
                 # undo this step's drift and kick so that the caller can grow the list and go on
                 drift(pos, vel, -dt, length, zimage)
                 kick(vel, omg, force, torque, inv_mass, inv_inertia, -half_dt)
-                state[0] = theta - omega_drum * dt
-                state[2] = -npairs
-                state[3] = 1
-                state[4] = s
-                state[5] += tsum
-                state[7] = nsample
+                state[S_ANGLE] = theta - omega_drum * dt
+                state[S_PAIRS] = -npairs
+                state[S_STATUS] = STATUS_LIST_FULL
+                state[S_STEPS] = s
+                state[S_TORQUE_SUM] += tsum
+                state[S_SAMPLES] = nsample
                 return
             take_list(npairs, nb_start, nb_j, nb_hist, nb_start_b, nb_j_b, nb_hist_b, pos, pos_ref)
             n_remote = plan_blocks(nb_start, nb_j, wall_seg, bounds, remote_idx)
-            state[1] += 1
-            state[2] = npairs
+            state[S_REBUILDS] += 1
+            state[S_PAIRS] = npairs
         update_poses(mk.motion, mk.angles, omega_drum, dt, mk.pose)
         is_sample = sample_every > 0 and (step0 + s + 1) % sample_every == 0
         # merge the next step's opening kick and drift into this step's force pass, except on sampling
         # steps (the samples need the velocities at the full step) and at the end of the call
         merge = (not is_sample) and s + 1 < nsteps
         drift_dt = dt if merge else 0.0
-        compute_forces(pos, vel, omg, radius, mass, inertia, mat, length, gravity,
-                       nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r,
-                       liner_mat, seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items,
-                       bin_rmin, r_inner_min, theta * shell_turns, omega_drum * shell_turns, wall_seg, wall_hist,
-                       wall_hist_new, seg_t, aw_t,
-                       finnie_k, kind, cls, spec_t, cspec_t, spec_par, dt, force, torque, coord, free_steps,
-                       is_sample, diag, fbuf, cbuf, dbuf, scr, scr_i, scr_g, inv_mass, inv_inertia, half_dt,
-                       drift_dt, zimage, pos_ref, disp_buf, bounds, remote_idx, n_remote, scr_c, scr_gin, scr_gout,
-                       mk, shell_turns)
+        compute_forces(bodies, contact, liner, pairs, walls, tallies, scratch, mk, length, gravity,
+                       theta * shell_turns, omega_drum * shell_turns, dt, is_sample, diag, half_dt, drift_dt,
+                       disp_buf, n_remote, shell_turns)
         if merge:
             disp2 = diag[D_DISP2]
             pending = True
@@ -1640,18 +1676,18 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
         tsum += tq
         interval_sum += tq
         interval_n += 1
-        if diag[D_MAX_OVERLAP] > state[6]:
-            state[6] = diag[D_MAX_OVERLAP]
+        if diag[D_MAX_OVERLAP] > state[S_MAX_OVERLAP]:
+            state[S_MAX_OVERLAP] = diag[D_MAX_OVERLAP]
         if diag[D_MAX_OVERLAP] > overlap_limit or not math.isfinite(tq):
             if merge:
                 # take back the next step's drift and opening kick: the state is that of step s + 1
                 drift(pos, vel, -dt, length, zimage)
                 kick(vel, omg, force, torque, inv_mass, inv_inertia, -half_dt)
-            state[0] = theta
-            state[3] = 2 if math.isfinite(tq) else 3
-            state[4] = s + 1
-            state[5] += tsum
-            state[7] = nsample
+            state[S_ANGLE] = theta
+            state[S_STATUS] = STATUS_OVERLAP if math.isfinite(tq) else 3
+            state[S_STEPS] = s + 1
+            state[S_TORQUE_SUM] += tsum
+            state[S_SAMPLES] = nsample
             return
         if is_sample and nsample < sample_out.shape[0]:
             mx, my, mz, nfree, ncorot = sample_charge(pos, vel, mass, free_steps, free_min_steps, r_ann_in,
@@ -1670,8 +1706,8 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size,
             nsample += 1
             interval_sum = 0.0
             interval_n = 0
-    state[0] = theta
-    state[3] = 0
-    state[4] = nsteps
-    state[5] += tsum
-    state[7] = nsample
+    state[S_ANGLE] = theta
+    state[S_STATUS] = STATUS_OK
+    state[S_STEPS] = nsteps
+    state[S_TORQUE_SUM] += tsum
+    state[S_SAMPLES] = nsample

@@ -426,27 +426,21 @@ class Simulation:
         self.nb_j[:k] = self.nb_j_b[:k]
         self.nb_hist[:k] = self.nb_hist_b[:k]
         self.pos_ref[:] = self.pos
-        self.state[2] = k
+        self.state[K.S_PAIRS] = k
 
     def initial_forces(self, omega=0.0):
         """Forces and torques of the present state at shell speed ``omega`` [rad/s], without a time step
         (called at construction; again after positions or velocities are set from outside)."""
         diag = np.zeros(K.N_DIAG)
         # dt = 0: evaluate forces without advancing any tangential history
-        K.compute_forces(self.pos, self.vel, self.omg, self.radius, self.mass, self.inertia, self.mat,
-                         self.length, self.gravity_vec, self.nb_start, self.nb_j, self.nb_hist,
-                         self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.gcoef, self.mu,
-                         self.mu_r, self.liner_mat, self.seg_a, self.seg_b, self.seg_n, self.seg_len,
-                         self.vertex_convex, self.bin_start, self.bin_items, self.bin_rmin, self.r_inner_min,
-                         self.state[0],
-                         omega, self.wall_seg, self.wall_hist, self.wall_hist_new, np.zeros_like(self.seg_t),
-                         np.zeros_like(self.aw_t), self.finnie_k, self.kind, self.classes, self.spec_t, self.cspec_t,
-                         self.spec_par, 0.0, self.force, self.torque, self.coord, np.zeros_like(self.free_steps),
-                         False, diag, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g,
-                         self.inv_mass, self.inv_inertia, 0.0, 0.0, self.zimage, self.pos_ref,
-                         np.empty(self.n), self.bounds, self.remote_idx,
-                         K.plan_blocks(self.nb_start, self.nb_j, self.wall_seg, self.bounds, self.remote_idx),
-                         self.scr_c, self.scr_gin, self.scr_gout, self._mesh_args(), self.shell_turns)
+        bodies, contact, liner, pairs, walls, tallies, scratch = self._groups()
+        # the accumulators of a force evaluation without a step are discarded
+        tallies = tallies._replace(seg_t=np.zeros_like(self.seg_t), aw_t=np.zeros_like(self.aw_t),
+                                   free_steps=np.zeros_like(self.free_steps))
+        n_remote = K.plan_blocks(self.nb_start, self.nb_j, self.wall_seg, self.bounds, self.remote_idx)
+        K.compute_forces(bodies, contact, liner, pairs, walls, tallies, scratch, self._mesh_args(), self.length,
+                         self.gravity_vec, self.state[K.S_ANGLE], omega, 0.0, False, diag, 0.0, 0.0, np.empty(self.n),
+                         n_remote, self.shell_turns)
 
     # ------------------------------------------------------------------ particle order
     def _reorder(self, perm):
@@ -480,7 +474,7 @@ class Simulation:
     # ------------------------------------------------------------------ running
     @property
     def drum_angle_rad(self) -> float:
-        return float(self.state[0])
+        return float(self.state[K.S_ANGLE])
 
     def run(self, n_steps: int, omega_drum_rad_s: float, sample_every: int = 0, progress=None):
         """Advance ``n_steps`` steps with the drum turning at ``omega_drum_rad_s`` [rad/s].
@@ -497,8 +491,8 @@ class Simulation:
         n_steps = int(n_steps)
         nsamp = n_steps // sample_every + 1 if sample_every > 0 else 1
         samples = np.zeros((nsamp, K.N_SAMPLE_COLS))
-        self.state[7] = 0
-        self.state[4] = 0
+        self.state[K.S_SAMPLES] = 0
+        self.state[K.S_STEPS] = 0
         chunk = max(50, min(n_steps, int(3e6 / self.n)))
         R_escape = self.case.profile.max_radius_m() + 2.0 * float(self.radius.max())
         sort = n_steps >= SORT_MIN_STEPS
@@ -509,24 +503,30 @@ class Simulation:
         finally:
             self._restore_order()
 
+    def _groups(self):
+        """The arrays the kernels read and write, as their named groups (``dem._kernels.Bodies`` ...)."""
+        return (K.Bodies(self.pos, self.vel, self.omg, self.force, self.torque, self.radius, self.mass, self.inertia,
+                         self.inv_mass, self.inv_inertia, self.mat, self.classes, self.kind, self.zimage, self.pos_ref),
+                K.ContactLaw(self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.gcoef, self.mu, self.mu_r,
+                             self.liner_mat),
+                K.LinerArrays(self.seg_a, self.seg_b, self.seg_n, self.seg_len, self.vertex_convex, self.bin_start,
+                              self.bin_items, self.bin_rmin, self.r_inner_min, self.finnie_k),
+                K.Pairs(self.nb_start, self.nb_j, self.nb_hist),
+                K.WallContacts(self.wall_seg, self.wall_hist, self.wall_hist_new),
+                K.Tallies(self.seg_t, self.aw_t, self.spec_t, self.cspec_t, self.spec_par, self.coord, self.free_steps),
+                K.Scratch(self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g, self.scr_c, self.scr_gin,
+                          self.scr_gout, self.bounds, self.remote_idx))
+
     def _kernel_args(self, todo, done, omega_drum_rad_s, sample_every, samples) -> tuple:
         """The arguments of ``dem._kernels.run_steps`` for ``todo`` steps from step ``done`` of a run."""
-        return (todo, done, self.dt, self.length, self.gravity_vec, self.box_half, self.skin,
-                self.cell_size, self.pos, self.vel, self.omg, self.force, self.torque, self.radius,
-                self.mass, self.inertia, self.inv_mass, self.inv_inertia, self.mat, self.zimage,
-                self.pos_ref, self.nb_start, self.nb_j, self.nb_hist, self.nb_start_b, self.nb_j_b,
-                self.nb_hist_b, self.cell_of, self.cell_count, self.cell_first, self.cell_items,
-                self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.gcoef, self.mu, self.mu_r,
-                self.liner_mat, self.seg_a, self.seg_b, self.seg_n, self.seg_len, self.vertex_convex,
-                self.bin_start, self.bin_items, self.bin_rmin, self.r_inner_min, float(omega_drum_rad_s),
-                self.wall_seg, self.wall_hist, self.wall_hist_new, self.seg_t,
-                self.aw_t, self.finnie_k, self.kind, self.classes, self.spec_t, self.cspec_t, self.spec_par,
-                self.coord,
-                self.free_steps, self.free_min_steps, int(sample_every), samples, self.angle_hist, self.r_annulus[0], self.r_annulus[1],
-                COROTATION_TOLERANCE, self.phi_prev, self.phi_turned, self.case.numerics.overlap_limit,
-                self.state, self.fbuf, self.cbuf, self.dbuf, self.scr, self.scr_i, self.scr_g,
-                self.bounds, self.remote_idx, self.scr_c, self.scr_gin, self.scr_gout, self._mesh_args(),
-                self.shell_turns)
+        bodies, contact, liner, pairs, walls, tallies, scratch = self._groups()
+        build = K.ListBuild(self.nb_start_b, self.nb_j_b, self.nb_hist_b, self.cell_of, self.cell_count,
+                            self.cell_first, self.cell_items)
+        return (todo, done, self.dt, self.length, self.gravity_vec, self.box_half, self.skin, self.cell_size,
+                bodies, contact, liner, pairs, build, walls, tallies, scratch, self._mesh_args(),
+                float(omega_drum_rad_s), self.free_min_steps, int(sample_every), samples, self.angle_hist,
+                self.r_annulus[0], self.r_annulus[1], COROTATION_TOLERANCE, self.phi_prev, self.phi_turned,
+                self.case.numerics.overlap_limit, self.state, self.shell_turns)
 
     def _run_chunks(self, n_steps, omega_drum_rad_s, sample_every, progress, samples, chunk, R_escape, sort,
                     since_sort):
@@ -538,30 +538,30 @@ class Simulation:
             todo = min(chunk, n_steps - done)
             # keep sampling aligned: the step counter passed to the kernel is relative to this run
             K.run_steps(*self._kernel_args(todo, done, omega_drum_rad_s, sample_every, samples))
-            steps = int(self.state[4])
+            steps = int(self.state[K.S_STEPS])
             done += steps
             since_sort += steps
             self.steps_done += steps
             self.time_s += steps * self.dt
             if progress is not None:
                 progress.update(steps)
-            status = int(self.state[3])
-            if status == 1:
-                self._grow_pairs(int(self.state[2]))
+            status = int(self.state[K.S_STATUS])
+            if status == K.STATUS_LIST_FULL:
+                self._grow_pairs(int(self.state[K.S_PAIRS]))
                 continue
-            if status == 2:
+            if status == K.STATUS_OVERLAP:
                 raise SimulationError(
-                    f"overlap reached {self.state[6]:.2f} of a particle radius at t = {self.time_s:.4f} s "
+                    f"overlap reached {self.state[K.S_MAX_OVERLAP]:.2f} of a particle radius at t = {self.time_s:.4f} s "
                     f"(limit numerics.overlap_limit = {self.case.numerics.overlap_limit}): the contacts are too soft "
                     f"or the time step too large for this speed; lower numerics.safety_factor or raise the stiffness")
-            if status == 3:
+            if status == K.STATUS_NONFINITE:
                 raise SimulationError(f"a contact force became non-finite at t = {self.time_s:.4f} s; "
                                       f"the time step {self.dt:.3e} s is unstable for this case")
             r = np.hypot(self.pos[:, 0], self.pos[:, 1])
             if not np.all(np.isfinite(self.pos)) or r.max() > R_escape:
                 raise SimulationError(f"a particle left the drum through the liner at t = {self.time_s:.4f} s; "
                                       f"lower numerics.safety_factor or check the liner profile")
-        return samples[: int(self.state[7])]
+        return samples[: int(self.state[K.S_SAMPLES])]
 
     # annulus in which charge shape is sampled: from two largest diameters inside the lifter tops
     # (or the shell) out to the shell
@@ -788,8 +788,8 @@ def measure(sim: Simulation, n_meas: int, bar=None, snapshots: int = 0, snapshot
     w = case.speed_rad_s
     total = steps_before + n_meas
     # measuring window: reset accumulators
-    sim.state[5] = 0.0
-    sim.state[6] = 0.0
+    sim.state[K.S_TORQUE_SUM] = 0.0
+    sim.state[K.S_MAX_OVERLAP] = 0.0
     sim.angle_hist[:] = 0.0
     sim.reset_accumulators()
     sim.spec_par[3] = 1.0 if case.spectra.record else 0.0
@@ -814,10 +814,10 @@ def measure(sim: Simulation, n_meas: int, bar=None, snapshots: int = 0, snapshot
                 parts.append(sim.run(bounds[k + 1] - bounds[k], w, every, progress=bar))
                 write_snapshot(snapshot_dir, k + 1, sim, bounds[k + 1] * dt, series)
         samples = np.concatenate(parts)
-        torque_sum = sim.state[5]
+        torque_sum = sim.state[K.S_TORQUE_SUM]
     else:
         samples = sim.run(n_meas, w, every, progress=bar)
-        torque_sum = sim.state[5]
+        torque_sum = sim.state[K.S_TORQUE_SUM]
     wall = time.perf_counter() - t0
     n = sim.n
     t_meas = n_meas * dt
@@ -884,8 +884,8 @@ def measure(sim: Simulation, n_meas: int, bar=None, snapshots: int = 0, snapshot
         free_flight_fraction_mean=float((samples[:, 3] / n).mean()) if len(samples) else math.nan,
         corotating_fraction_mean=float((samples[:, 4] / n).mean()) if len(samples) else math.nan,
         turned_with_shell_fraction=sim.turned_with_shell_fraction(sim.drum_angle_rad - theta0) if w > 0 else math.nan,
-        rms_axial_displacement_m=sim.rms_axial_displacement_m(z0), max_overlap_fraction=float(sim.state[6]),
-        neighbour_rebuilds=int(sim.state[1]), wear_volume_rate_m3_s=wear_total, reference_power_W=ref,
+        rms_axial_displacement_m=sim.rms_axial_displacement_m(z0), max_overlap_fraction=float(sim.state[K.S_MAX_OVERLAP]),
+        neighbour_rebuilds=int(sim.state[K.S_REBUILDS]), wear_volume_rate_m3_s=wear_total, reference_power_W=ref,
         wear_rate_by_region_m3_s=wear_regions, wear_by_model=wear_by_model, wear_by_angle=wear_by_angle,
         spectra=spectra, meshes=meshes, mesh_triangles=mesh_triangles,
         useful_power_W=useful, segments=segments, samples=series,

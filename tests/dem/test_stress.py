@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from milltwin.dem import _kernels as K
 from milltwin.dem.stress import PlaneStrainSection, mesh_outline
 
 
@@ -93,10 +94,10 @@ def test_the_liner_loads_carry_the_drums_torque(builders):
     sim.run(int(0.5 * 2 * math.pi / case.speed_rad_s / sim.dt), case.speed_rad_s)
     a, b, nrm, _ = sim.profile.segments()
     allseg = np.arange(sim.profile.n_segments)
-    sim.state[5] = 0.0
+    sim.state[K.S_TORQUE_SUM] = 0.0
     loads = record_section_loads(sim, allseg, revolutions=0.25, every_deg=5.0)
     steps = len(loads["angle_rad"]) * int(round(math.radians(5.0) / (case.speed_rad_s * sim.dt)))
-    torque = sim.state[5] / steps
+    torque = sim.state[K.S_TORQUE_SUM] / steps
     e = np.column_stack([nrm[:, 1], -nrm[:, 0]])
     mid = 0.5 * (a + b)
     N, T = loads["normal_N"].mean(axis=0), loads["tangential_N"].mean(axis=0)

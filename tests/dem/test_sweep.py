@@ -18,23 +18,8 @@ from milltwin.dem.sweep import (Checkpoint, SweepSpec, holdout_errors, read_camp
 DATA = Path(__file__).parent / "data"
 REPO = Path(__file__).resolve().parents[2]
 
-SWEEP_TOML = """
-name = "small"
-case = "{case}"
-slice_length_m = 0.036
-[axes]
-speed_fraction_critical = [0.5, 0.7]
-filling_fraction = [0.2, 0.3]
-liner_state = "campaign"
-[liner]
-campaign = "{campaign}"
-[numerics]
-settle_s = 0.05
-spin_up_revolutions = 0.1
-[measure]
-blocks = 2
-block_revolutions = 0.1
-"""
+SWEEP_TOML = (DATA / "small.sweep.toml.in").read_text()
+"""The test mill's small sweep ({case}, {campaign} to fill in), shared with benchmarks/sweep_threads.py."""
 
 
 def write_sweep(tmp_path, **extra) -> Path:
