@@ -993,10 +993,13 @@ def _mesh_forces(lo, hi, th, mk, pos, vel, omg, radius, mass, inertia, mat, kind
     for i_ in range(lo, hi):
         i = np.uint64(i_)
         ri = radius[i]
-        nc = mesh_candidates(pos[i, 0], pos[i, 1], pos[i, 2], ri, m_tri, m_topo, mk.grid, mk.cell_start,
-                             mk.cell_items, m_pose, c_i, c_f)
+        nc, over = mesh_candidates(pos[i, 0], pos[i, 1], pos[i, 2], ri, m_tri, m_topo, mk.grid, mk.cell_start,
+                                   mk.cell_items, m_pose, c_i, c_f)
         if nc > nslots:
+            over += nc - nslots
             nc = nslots
+        if over > 0:
+            mk.lost[th] += over             # counted, never silent: the caller stops the run
         if nc == 0 and m_slot[i, 0] == -1:
             continue
         # tangential history: the same triangle, else one sharing a vertex with it (slid over a joint)

@@ -41,8 +41,9 @@ MeshArrays = namedtuple("MeshArrays", (
     "c_i",          # (threads, MESH_CAND, 3) int64 scratch: triangle, feature, mesh
     "c_f",          # (threads, MESH_CAND, 7) scratch: overlap, normal, contact point
     "wh",           # (threads, MESH_CAND, hist_cols) scratch: new histories
+    "lost",         # (threads,) int64 mesh contacts not computed: beyond MESH_CAND candidates or MESH_SLOTS contacts
 ))
-"""The mesh walls' arrays as the kernels take them (one argument instead of sixteen); built by
+"""The mesh walls' arrays as the kernels take them (one argument instead of seventeen); built by
 :class:`dem.simulation.Simulation` from a :class:`dem.mesh.MeshSet`."""
 
 MESH_SLOTS = 6          # mesh contacts kept per particle (a ball in a corner of three faces needs 3)
@@ -153,9 +154,11 @@ def _owns_edge(topo, t, eid):
 def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pose, c_i, c_f):
     """The deduplicated mesh contacts of a sphere at lab position p with radius ri: writes for each
     contact k ``c_i[k] = (triangle, feature, mesh)`` and ``c_f[k] = (overlap, normal (3, lab, from the wall
-    to the sphere), contact point (3, lab))``; returns how many (at most ``c_i.shape[0]``)."""
+    to the sphere), contact point (3, lab))``; returns how many (at most ``c_i.shape[0]``) and how many
+    touching features did not fit in ``c_i`` (0 unless the sphere touches more than its rows)."""
     nmesh = grid.shape[0]
     ncand = 0
+    over = 0
     cap = c_i.shape[0]
     for m in range(nmesh):
         # the centre in the mesh's body frame: R^T (p - c)
@@ -189,7 +192,10 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
             ey = by - qy
             ez = bz - qz
             d2 = ex * ex + ey * ey + ez * ez
-            if d2 >= ri * ri or ncand >= cap:
+            if d2 >= ri * ri:
+                continue
+            if ncand >= cap:
+                over += 1
                 continue
             d = math.sqrt(d2)
             if f == F_FACE:
@@ -257,7 +263,7 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
                         c_f[keep, col] = c_f[k, col]
                         c_f[k, col] = tmpf
                 keep += 1
-    return keep
+    return keep, over
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -309,6 +315,7 @@ def touching(points, r, tri, topo, grid, cell_start, cell_items, pose):
     ci = np.zeros((MESH_CAND, 3), np.int64)
     cf = np.zeros((MESH_CAND, 7))
     for k in range(points.shape[0]):
-        out[k] = mesh_candidates(points[k, 0], points[k, 1], points[k, 2], r, tri, topo, grid, cell_start,
-                                 cell_items, pose, ci, cf) > 0
+        n, _over = mesh_candidates(points[k, 0], points[k, 1], points[k, 2], r, tri, topo, grid, cell_start,
+                                   cell_items, pose, ci, cf)
+        out[k] = n > 0
     return out

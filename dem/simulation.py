@@ -318,6 +318,8 @@ class Simulation:
             self.gravity_vec = np.array([0.0, -self.gravity, 0.0])
             self.shell_turns = 1.0
             self._set_meshes([], 0.5 * float(self.radius.max()))
+        if "mesh_lost" not in self.__dict__:        # saved before lost mesh contacts were counted
+            self.mesh_lost = np.zeros(self.nthreads, np.int64)
 
     def _set_meshes(self, meshes, rmax):
         """The mesh walls (:mod:`dem.mesh`) as the kernels take them; per-particle contact slots free."""
@@ -337,6 +339,7 @@ class Simulation:
         self.mesh_scr_i = np.zeros((nt, MK.MESH_CAND, 3), np.int64)
         self.mesh_scr_f = np.zeros((nt, MK.MESH_CAND, 7))
         self.mesh_scr_h = np.zeros((nt, MK.MESH_CAND, self.hist_cols))
+        self.mesh_lost = np.zeros(nt, np.int64)
         MK.update_poses(ms.motion, self.mesh_angles, 0.0, 0.0, self.mesh_pose)
 
     def set_meshes(self, meshes):
@@ -351,7 +354,7 @@ class Simulation:
         ms = self.mesh_set
         return MK.MeshArrays(ms.tri, ms.topo, ms.grid, ms.cell_start, ms.cell_items, ms.mat, ms.motion,
                              self.mesh_pose, self.mesh_angles, self.mesh_slot, self.mesh_hist, self.mesh_wear_t,
-                             self.mesh_torque_t, self.mesh_scr_i, self.mesh_scr_f, self.mesh_scr_h)
+                             self.mesh_torque_t, self.mesh_scr_i, self.mesh_scr_f, self.mesh_scr_h, self.mesh_lost)
 
     @property
     def mesh_wear_work(self):
@@ -557,6 +560,14 @@ class Simulation:
             if status == K.STATUS_NONFINITE:
                 raise SimulationError(f"a contact force became non-finite at t = {self.time_s:.4f} s; "
                                       f"the time step {self.dt:.3e} s is unstable for this case")
+            lost = int(self.mesh_lost.sum())
+            if lost:
+                self.mesh_lost[:] = 0
+                raise SimulationError(
+                    f"{lost} ball-mesh contacts could not be computed by t = {self.time_s:.4f} s: a ball touched more "
+                    f"than {MK.MESH_SLOTS} features of the mesh walls at once (or {MK.MESH_CAND} before merging "
+                    f"shared edges and vertices); the mesh's triangles are too small for the balls: coarsen it "
+                    f"(triangles at least a ball radius across)")
             r = np.hypot(self.pos[:, 0], self.pos[:, 1])
             if not np.all(np.isfinite(self.pos)) or r.max() > R_escape:
                 raise SimulationError(f"a particle left the drum through the liner at t = {self.time_s:.4f} s; "

@@ -174,9 +174,17 @@ def test_the_wheel_holds_one_top_level_package(tmp_path):
     files the packages read (the tolerance table, the report templates, the native FMU's C interface)."""
     import zipfile
 
+    import shutil
+
+    src = tmp_path / "src"                 # built from a copy: the build leaves build/ and egg-info behind
+    src.mkdir()
+    for f in ("pyproject.toml", "README.md"):
+        shutil.copy2(REPO / f, src / f)
+    for d in ("milltwin", *LAYERS):
+        shutil.copytree(REPO / d, src / d, ignore=shutil.ignore_patterns("__pycache__"))
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
-                    str(tmp_path), str(REPO)], check=True, capture_output=True, timeout=600)
-    (wheel,) = tmp_path.glob("milltwin-*.whl")
+                    str(tmp_path / "dist"), str(src)], check=True, capture_output=True, timeout=600)
+    (wheel,) = (tmp_path / "dist").glob("milltwin-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names}
     assert {t for t in tops if not t.endswith(".dist-info")} == {"milltwin"}, tops

@@ -95,7 +95,9 @@ def _candidates(mesh, p, r):
     MK.update_poses(ms.motion, np.zeros(1), 0.0, 0.0, pose)
     ci = np.zeros((MK.MESH_CAND, 3), np.int64)
     cf = np.zeros((MK.MESH_CAND, 7))
-    n = MK.mesh_candidates(p[0], p[1], p[2], r, ms.tri, ms.topo, ms.grid, ms.cell_start, ms.cell_items, pose, ci, cf)
+    n, over = MK.mesh_candidates(p[0], p[1], p[2], r, ms.tri, ms.topo, ms.grid, ms.cell_start, ms.cell_items, pose,
+                                 ci, cf)
+    assert over == 0                      # every touching feature found room
     return n, ci[:n].copy(), cf[:n].copy()
 
 
@@ -570,3 +572,25 @@ def test_a_simulation_pickled_before_mesh_walls_resumes_bit_identically(builders
     b.run(300, case.speed_rad_s)
     assert np.array_equal(a.pos, b.pos) and np.array_equal(a.vel, b.vel)
     assert pickle.loads(pickle.dumps(b)).length == case.slice_length_m
+
+
+def test_a_ball_touching_more_mesh_faces_than_its_contact_slots_stops_the_run(builders):
+    """Contacts beyond MK.MESH_SLOTS are never dropped silently: a ball pressed into the tip of an 8-sided
+    funnel touches its 8 faces at once (8 face contacts, none shared: each face's closest point lies inside
+    it), and the run stops with an error that says so, before any step is kept."""
+    from milltwin.millbase.errors import SimulationError
+
+    n, rim = 8, 0.02
+    ring = [(rim * math.cos(2 * math.pi * k / n), rim, rim * math.sin(2 * math.pi * k / n)) for k in range(n)]
+    v = np.array([(0.0, 0.0, 0.0)] + ring)
+    tris = np.array([[0, 1 + (k + 1) % n, 1 + k] for k in range(n)])
+    m = make_mesh("funnel", v, tris, "steel")
+    if m.normals()[0, 1] < 0:
+        m = make_mesh("funnel", v, tris[:, ::-1].copy(), "steel")
+    assert np.all(m.normals()[:, 1] > 0.5)          # the faces look up and in, at the ball
+    assert n > MK.MESH_SLOTS
+    case = _with_mesh(builders, m, restitution=0.3, E=E)
+    # the 45 degree faces are R from a centre at R sqrt 2 above the tip: a little lower overlaps all eight
+    sim = builders.make_sim(case, [(0.0, 0.95 * R * math.sqrt(2.0), 0.0)], [(0.0, 0.0, 0.0)], gravity=9.81)
+    with pytest.raises(SimulationError, match="could not be computed"):
+        sim.run(5, 0.0)
