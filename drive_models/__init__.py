@@ -9,7 +9,9 @@ fixed-step loop, CasADi (:meth:`~drive_models.system.IOSystem.to_casadi`) and py
 * :mod:`.drivetrain` — mill inertia from geometry and liner wear, gearbox, load from a power callable
   (Morrell fallback).
 * :mod:`.drive` — assembled drives (``vf_drive``, ``foc_drive``, ``seed003_vf_drive``) and ``equilibrium``.
-* :mod:`.fmu` — FMI 2.0 co-simulation export (pythonfmu) and simulation (fmpy).
+* :mod:`.fmu` — FMI 2.0 co-simulation export and simulation (fmpy); :mod:`.native_fmu` the native FMU
+  (the drive's equations as CasADi-generated C behind ``native/fmi2_drive.c``), the default; the pythonfmu
+  FMU (a Python slave) on request.
 """
 from .drive import equilibrium, foc_drive, seed003_vf_drive, vf_drive
 from .motor import InductionMotorParams, Nameplate, fit_nameplate, motor
