@@ -1,6 +1,7 @@
 """``milltwin drive`` commands (registered by :func:`add_cli` into the ``milltwin`` parser).
 
     milltwin drive export-fmu --out drive.fmu [--scenario S | --motor NAME | --nameplate TOML] [--source-only]
+                              [--fmi-version 2|3] [--python]
     milltwin drive simulate [--fidelity dq|reduced] [--from-rpm R0] [--to-rpm R1] [--duration S] [--out CSV]
 
 Bad input raises :class:`millbase.errors.InputError`; the ``milltwin`` main turns it into one line, status 2.
@@ -47,10 +48,10 @@ def _export(args) -> int:
         system = vf_drive(m, seed003_drivetrain(), seed003_load(), control=vf_control_for(m),
                           converter=converter_for(m), fidelity="dq")
     path = export_fmu(args.out, system=system, native=not args.python, liner_wear_state=args.liner_wear_state,
-                      source_only=args.source_only)
+                      source_only=args.source_only, fmi_version=args.fmi_version)
     kind = ("Python slave (pythonfmu)" if args.python else
             "native C, sources only" if args.source_only else "native C, sources included")
-    print(f"wrote {path} (FMI 2.0 co-simulation, {kind}; {what})")
+    print(f"wrote {path} (FMI {args.fmi_version}.0 co-simulation, {kind}; {what})")
     return 0
 
 
@@ -129,11 +130,12 @@ def add_cli(subparsers, scenario_drive=None) -> None:
     kw = {"parser_class": parser_class} if parser_class is not None else {}
     drive = subparsers.add_parser("drive", help="VFD, induction motor and drive train")
     dsub = drive.add_subparsers(dest="drive_command", required=True, **kw)
-    ex = dsub.add_parser("export-fmu", help="build the drive as an FMI 2.0 co-simulation FMU",
+    ex = dsub.add_parser("export-fmu", help="build the drive as an FMI 2.0 (or 3.0) co-simulation FMU",
                          formatter_class=argparse.RawDescriptionHelpFormatter,
                          epilog="examples:\n  milltwin drive export-fmu --out drive.fmu\n"
                                 "  milltwin drive export-fmu --scenario scenarios/sag_9480x4880_speed_ramp.toml --out sag.fmu\n"
-                                "  milltwin drive export-fmu --nameplate motor.toml --source-only --out drive_src.fmu")
+                                "  milltwin drive export-fmu --nameplate motor.toml --source-only --out drive_src.fmu\n"
+                                "  milltwin drive export-fmu --fmi-version 3 --out drive3.fmu")
     ex.add_argument("--out", default="drive.fmu", help="FMU file to write (default drive.fmu)")
     ex.add_argument("--scenario", default=None, help="export the drive a scenario describes ([drive]: motor or "
                                                       "nameplate, gear, mill inertia; the mill's Morrell load)")
@@ -144,6 +146,8 @@ def add_cli(subparsers, scenario_drive=None) -> None:
                     help="the seed-003 mill's liner state w in [0, 1], fixed in the native FMU (default 0)")
     ex.add_argument("--source-only", action="store_true",
                     help="ship the C sources without a binary: the importer compiles them (FMPy can)")
+    ex.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
+                    help="FMI 2.0 (default) or 3.0; the same drive and numbers")
     ex.add_argument("--python", action="store_true",
                     help="the pythonfmu FMU instead (needs Python with numpy and scipy where it runs)")
     ex.set_defaults(func=_export)

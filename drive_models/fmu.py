@@ -33,7 +33,7 @@ DRIVE_FILE = "drive_params.pkl"
 
 
 def export_fmu(out: str | Path = "drive.fmu", system=None, *, native: bool = True, liner_wear_state: float = 0.0,
-               source_only: bool = False) -> Path:
+               source_only: bool = False, fmi_version: int = 2) -> Path:
     """Build the drive FMU (FMI 2.0 co-simulation) and return its path.
 
     Parameters
@@ -47,11 +47,15 @@ def export_fmu(out: str | Path = "drive.fmu", system=None, *, native: bool = Tru
         the drive from its parameters (in the FMU's resources) and takes the liner state as a parameter.
     liner_wear_state : float  The seed-003 drive's liner state, native FMU only [-].
     source_only : bool  Native FMU without a binary: the importer compiles its sources.
+    fmi_version : int  2 or 3 (FMI 3.0: the native FMU only).
     """
     if native:
         from .native_fmu import export_native_fmu
 
-        return export_native_fmu(out, system, liner_wear_state=liner_wear_state, source_only=source_only)
+        return export_native_fmu(out, system, liner_wear_state=liner_wear_state, source_only=source_only,
+                                 fmi_version=fmi_version)
+    if fmi_version != 2:
+        raise InputError("--fmi-version", fmi_version, "the pythonfmu FMU is FMI 2.0 only (leave out --python for FMI 3.0)")
     out = Path(out)
     if out.suffix != ".fmu":
         raise InputError("--out", str(out), "must be a file name ending in .fmu")

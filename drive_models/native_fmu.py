@@ -39,7 +39,9 @@ from pathlib import Path
 from milltwin.millbase.errors import InputError
 
 HERE = Path(__file__).resolve().parent
-C_INTERFACE = HERE / "native" / "fmi2_drive.c"
+NATIVE = HERE / "native"
+C_CORE = NATIVE / "drive_core.h"       # the stepping and the equilibrium, shared by both interfaces
+C_INTERFACES = {2: NATIVE / "fmi2_drive.c", 3: NATIVE / "fmi3_drive.c"}
 MODEL_IDENTIFIER = "milltwin_drive"
 EQUATIONS = "drive_equations"          # the CasADi-generated C file's stem
 FIDELITIES = {1: "dq", 0: "reduced"}
@@ -68,6 +70,13 @@ def _platform():
     import fmpy
 
     return fmpy.platform, {"linux64": ".so", "linux32": ".so", "darwin64": ".dylib"}.get(fmpy.platform, ".dll")
+
+
+def _platform_tuple():
+    """FMI 3.0 platform tuple of this machine (``x86_64-linux``)."""
+    import fmpy
+
+    return fmpy.platform_tuple
 
 
 def _models(system, liner_wear_state, ramp_rate_Hz_s):
@@ -141,7 +150,8 @@ def _c_array(values) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
-def generate_sources(dest, system=None, *, liner_wear_state: float = 0.0, ramp_rate_Hz_s: float = 2.0) -> dict:
+def generate_sources(dest, system=None, *, liner_wear_state: float = 0.0, ramp_rate_Hz_s: float = 2.0,
+                     fmi_version: int = 2) -> dict:
     """Write the FMU's C sources into ``dest`` and return what the model description needs:
     ``{"guid", "fidelities", "reals", "constants", "description"}``."""
     import casadi as ca
@@ -186,8 +196,10 @@ def generate_sources(dest, system=None, *, liner_wear_state: float = 0.0, ramp_r
                                                                    "(fixed at export)"),
                      ("ramp_rate_Hz_s", float(ramp_rate_Hz_s), "V/f frequency ramp [Hz/s] (fixed at export)")]
     reals += [(n, v, "constant", d) for n, v, d in constants]
-    shutil.copy2(C_INTERFACE, dest / C_INTERFACE.name)
-    body = (dest / f"{EQUATIONS}.c").read_bytes() + C_INTERFACE.read_bytes() + repr(reals).encode()
+    interface = C_INTERFACES[fmi_version]
+    for f in (interface, C_CORE):
+        shutil.copy2(f, dest / f.name)
+    body = (dest / f"{EQUATIONS}.c").read_bytes() + interface.read_bytes() + C_CORE.read_bytes() + repr(reals).encode()
     guid = "{" + str(uuid.UUID(hashlib.sha256(body).hexdigest()[:32])) + "}"
     n_par, n_in = len(REAL_PARAMETERS), len(REAL_INPUTS)
     header = [
@@ -199,7 +211,7 @@ def generate_sources(dest, system=None, *, liner_wear_state: float = 0.0, ramp_r
         f"#define MT_VR_WSET {n_par}", f"#define MT_VR_FILL {n_par + 1}", f"#define MT_VR_TLOAD {n_par + 2}",
         f"#define MT_VR_OUT0 {n_par + n_in}",
         "#define MT_VR_FIDELITY 0", "#define MT_VR_BUILTIN 0",
-        "#define MT_FIDELITY_START 1", "#define MT_BUILTIN_START fmi2True",
+        "#define MT_FIDELITY_START 1", "#define MT_BUILTIN_START 1",
         f"static const double MT_REAL_START[MT_N_REAL] = {_c_array(v for _, v, _, _ in reals)};",
         *typs,
         "/* indexed by fidelity: 0 reduced motor, 1 dq motor; nx 0 where the drive has no such model */",
@@ -207,7 +219,7 @@ def generate_sources(dest, system=None, *, liner_wear_state: float = 0.0, ramp_r
     ]
     (dest / "drive_model.h").write_text("\n".join(header))
     name = "seed-003 main drive" if system is None else system.name
-    return {"guid": guid, "fidelities": [f for f in (1, 0) if models[f] is not None], "reals": reals,
+    return {"guid": guid, "fmi_version": fmi_version, "sources": [interface.name, f"{EQUATIONS}.c"], "fidelities": [f for f in (1, 0) if models[f] is not None], "reals": reals,
             "description": f"Mill main drive ({name}: converter + induction motor + drive train + load), SI units; "
                            f"native C from drive_models (CasADi {ca.__version__} code generation)"}
 
@@ -288,7 +300,7 @@ def model_description(meta: dict) -> bytes:
         "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false",
         "providesDirectionalDerivative": "false"})
     files = ET.SubElement(cs, "SourceFiles")
-    for f in (C_INTERFACE.name, f"{EQUATIONS}.c"):
+    for f in meta["sources"]:
         ET.SubElement(files, "File", name=f)
     units = sorted({u for n, *_ in meta["reals"] if (u := _fmu.unit_of(n)) is not None} | {"s"})
     ud = ET.SubElement(root, "UnitDefinitions")
@@ -340,12 +352,76 @@ def model_description(meta: dict) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def build_description() -> bytes:
-    """``sources/buildDescription.xml`` (the FMI 3.0 build description, which FMI 2.0.4 source FMUs may carry)."""
+def model_description3(meta: dict) -> bytes:
+    """The FMI 3.0 modelDescription.xml of a native drive FMU: the same variables as the FMI 2.0 one, value
+    references unique across types (the Float64 variables, then ``fidelity``, ``builtin_load`` and the
+    independent ``time``)."""
+    from datetime import datetime, timezone
+
+    from . import fmu as _fmu
+
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": MODEL_IDENTIFIER, "instantiationToken": meta["guid"],
+        "description": meta["description"], "author": "milltwin", "generationTool": GENERATION_TOOL,
+        "generationDateAndTime": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "variableNamingConvention": "flat"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": MODEL_IDENTIFIER, "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "false",
+        "canSerializeFMUState": "false", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "canHandleVariableCommunicationStepSize": "true",
+        "maxOutputDerivativeOrder": "0", "providesIntermediateUpdate": "false", "hasEventMode": "false"})
+    units = sorted({u for n, *_ in meta["reals"] if (u := _fmu.unit_of(n)) is not None} | {"s"})
+    ud = ET.SubElement(root, "UnitDefinitions")
+    for u in units:
+        ET.SubElement(ET.SubElement(ud, "Unit", name=u), "BaseUnit", _fmu._UNITS[u])
+    lc = ET.SubElement(root, "LogCategories")
+    ET.SubElement(lc, "Category", name="logStatusError", description="errors: bad input, no equilibrium, a failed step")
+    ET.SubElement(root, "DefaultExperiment", _fmu.DEFAULT_EXPERIMENT)
+    mv = ET.SubElement(root, "ModelVariables")
+    n = len(meta["reals"])
+    ET.SubElement(mv, "Float64", {"name": "time", "valueReference": str(n + 2), "causality": "independent",
+                                  "variability": "continuous", "unit": "s", "description": "simulation time"})
+    outputs = []
+    kinds = {"parameter": ("parameter", "fixed", "exact"), "input": ("input", "continuous", None),
+             "constant": ("local", "constant", "exact"), "output": ("output", "continuous", "calculated")}
+    for vr, (name, start, kind, desc) in enumerate(meta["reals"]):
+        causality, variability, initial = kinds[kind]
+        a = {"name": name, "valueReference": str(vr), "causality": causality, "variability": variability,
+             "description": desc}
+        if initial:
+            a["initial"] = initial
+        unit = _fmu.unit_of(name)
+        if unit is not None:
+            a["unit"] = unit
+        if kind != "output":
+            a["start"] = repr(float(start))
+        else:
+            outputs.append(vr)
+        ET.SubElement(mv, "Float64", a)
+    fids = meta["fidelities"]
+    fdesc = "1: 5th-order dq motor" + (", 0: reduced (steady-state) motor" if 0 in fids else " (the only one: "
+                                                                                             "vector control)")
+    ET.SubElement(mv, "Int32", {"name": "fidelity", "valueReference": str(n), "causality": "parameter",
+                                "variability": "fixed", "initial": "exact", "start": "1", "description": fdesc})
+    ET.SubElement(mv, "Boolean", {"name": "builtin_load", "valueReference": str(n + 1), "causality": "parameter",
+                                  "variability": "fixed", "initial": "exact", "start": "true",
+                                  "description": "true: the drive's built-in load of the filling; false: the "
+                                                 "load_torque_N_m input"})
+    ms = ET.SubElement(root, "ModelStructure")
+    for tag in ("Output", "InitialUnknown"):
+        for vr in outputs:
+            ET.SubElement(ms, tag, valueReference=str(vr))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def build_description(sources) -> bytes:
+    """``sources/buildDescription.xml`` (the FMI 3.0 build description; FMI 2.0.4 source FMUs may carry it too)."""
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
     bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=MODEL_IDENTIFIER)
     sfs = ET.SubElement(bc, "SourceFileSet", language="C99")
-    for f in (C_INTERFACE.name, f"{EQUATIONS}.c"):
+    for f in sources:
         ET.SubElement(sfs, "SourceFile", name=f)
     ET.SubElement(bc, "Library", name="m", description="the C math library")
     ET.indent(root)
@@ -353,8 +429,8 @@ def build_description() -> bytes:
 
 
 def export_native_fmu(out="drive.fmu", system=None, *, liner_wear_state: float = 0.0, ramp_rate_Hz_s: float = 2.0,
-                      source_only: bool = False) -> Path:
-    """Build the native drive FMU (FMI 2.0 co-simulation) and return its path.
+                      source_only: bool = False, fmi_version: int = 2) -> Path:
+    """Build the native drive FMU (FMI 2.0 or 3.0 co-simulation) and return its path.
 
     Parameters
     ----------
@@ -364,8 +440,11 @@ def export_native_fmu(out="drive.fmu", system=None, *, liner_wear_state: float =
     liner_wear_state, ramp_rate_Hz_s : float  The seed-003 drive's liner state [-] and V/f ramp [Hz/s],
         fixed at export (constants of the FMU).
     source_only : bool  Ship the C sources without a binary (the importer compiles them).
+    fmi_version : int  2 (FMI 2.0) or 3 (FMI 3.0): the same drive, stepping and numbers.
     """
     out = Path(out)
+    if fmi_version not in (2, 3):
+        raise InputError("--fmi-version", fmi_version, "must be 2 or 3")
     if out.suffix != ".fmu":
         raise InputError("--out", str(out), "must be a file name ending in .fmu")
     if out.parent and not out.parent.exists():
@@ -375,9 +454,11 @@ def export_native_fmu(out="drive.fmu", system=None, *, liner_wear_state: float =
     with tempfile.TemporaryDirectory(prefix="milltwin_native_fmu_") as tmp:
         tmp = Path(tmp)
         src = tmp / "sources"
-        meta = generate_sources(src, system, liner_wear_state=liner_wear_state, ramp_rate_Hz_s=ramp_rate_Hz_s)
-        plat, _ = _platform()
-        files = {"modelDescription.xml": model_description(meta), "sources/buildDescription.xml": build_description()}
+        meta = generate_sources(src, system, liner_wear_state=liner_wear_state, ramp_rate_Hz_s=ramp_rate_Hz_s,
+                                fmi_version=fmi_version)
+        plat = _platform()[0] if fmi_version == 2 else _platform_tuple()
+        md = model_description(meta) if fmi_version == 2 else model_description3(meta)
+        files = {"modelDescription.xml": md, "sources/buildDescription.xml": build_description(meta["sources"])}
         for f in sorted(src.iterdir()):
             files[f"sources/{f.name}"] = f.read_bytes()
         if not source_only:

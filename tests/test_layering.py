@@ -189,7 +189,8 @@ def test_the_wheel_holds_one_top_level_package(tmp_path):
     tops = {n.split("/")[0] for n in names}
     assert {t for t in tops if not t.endswith(".dist-info")} == {"milltwin"}, tops
     for f in ("milltwin/__init__.py", "milltwin/dem/_kernels.py", "milltwin/dem/tolerance_table.json",
-              "milltwin/twin/cli.py", "milltwin/drive_models/native/fmi2_drive.c", "milltwin/mpc/nmpc.py",
+              "milltwin/twin/cli.py", "milltwin/drive_models/native/fmi2_drive.c",
+              "milltwin/drive_models/native/fmi3_drive.c", "milltwin/drive_models/native/drive_core.h", "milltwin/mpc/nmpc.py",
               "milltwin/millbase/errors.py"):
         assert f in names, f
     assert any(n.startswith("milltwin/twin/templates/") and n.endswith(".j2") for n in names)

@@ -383,3 +383,38 @@ def test_native_library_is_compiled_once_and_a_damaged_cache_is_not_used(tmp_pat
     y, names = python_reference(t[:101], sp[:101], fidelity=0, initial_mill_speed_rad_s=12.74 * RPM)
     k = names.index("mill_speed_rad_s")
     assert np.max(np.abs(r["mill_speed_rad_s"] - y[:, k])) / np.max(y[:, k]) < 1e-6     # the recompiled one runs
+
+
+def test_fmi3_fmu_is_compliant_and_gives_the_fmi2_numbers(fmu, tmp_path):
+    """FMI 3.0: the same drive behind the FMI 3.0 interface (the same C core). fmpy validates it, its
+    trajectories equal the FMI 2.0 FMU's bit for bit at both fidelities, and its source-only form compiles
+    with FMPy from its buildDescription.xml (the FMI 3.0 way) to the same numbers."""
+    import fmpy
+    from fmpy.build import build_platform_binary
+    from fmpy.validation import validate_fmu
+
+    f3 = export_fmu(tmp_path / "drive3.fmu", fmi_version=3)
+    assert validate_fmu(str(f3)) == []
+    md = fmpy.read_model_description(str(f3))
+    assert md.fmiVersion == "3.0" and md.coSimulation.modelIdentifier == "milltwin_drive"
+    v = {x.name: x for x in md.modelVariables}
+    assert v["electrical_power_W"].unit == "W" and v["builtin_load"].type == "Boolean"
+    assert len({x.valueReference for x in md.modelVariables}) == len(md.modelVariables)   # unique across types
+    t, sp = _profile()
+    for fid in (1, 0):
+        a = simulate_fmu(f3, t, sp, fidelity=fid, initial_mill_speed_rad_s=12.74 * RPM)
+        b = simulate_fmu(fmu, t, sp, fidelity=fid, initial_mill_speed_rad_s=12.74 * RPM)
+        for name in b.dtype.names:
+            assert np.array_equal(a[name], b[name]), (fid, name)
+    src = export_fmu(tmp_path / "src3.fmu", fmi_version=3, source_only=True)
+    unzipdir = tmp_path / "src3"
+    zipfile.ZipFile(src).extractall(unzipdir)
+    build_platform_binary(unzipdir)
+    assert (unzipdir / "binaries" / fmpy.platform_tuple / "milltwin_drive.so").is_file()
+    c = simulate_fmu(unzipdir, t, sp, fidelity=1, initial_mill_speed_rad_s=12.74 * RPM)
+    b = simulate_fmu(fmu, t, sp, fidelity=1, initial_mill_speed_rad_s=12.74 * RPM)
+    for k in ("mill_speed_rad_s", "electrical_power_W"):      # the same C, another optimisation level
+        assert np.max(np.abs(c[k] - b[k])) / np.max(np.abs(b[k])) < 1e-9, k
+    with pytest.raises(InputError) as e:
+        export_fmu(tmp_path / "py3.fmu", native=False, fmi_version=3)
+    assert e.value.field == "--fmi-version"
