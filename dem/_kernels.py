@@ -32,6 +32,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from milltwin.millbase.table_schema import PAIR_TYPES, SPECTRUM_COMPONENTS as SPEC_COMPONENTS  # noqa: F401
+
 from ._mesh_kernels import MESH_SLOTS, _owns_vertex, mesh_candidates, update_poses  # noqa: F401
 
 # Threading layer: OpenMP first. A step of a few thousand particles takes well under a millisecond and
@@ -96,11 +98,12 @@ HIST_COLS_SPRING = 3
 H_EN = 3
 H_ET = 4
 
-# Collision spectra: pair types (ball-ball, ball-rock, rock-rock, ball-liner, rock-liner), components
-# (normal, shear, total), quantities (count and energy sum over log bins of the collision energy [J], count
-# and energy sum over log bins of the specific energy [J/kg]); bins 0 and -1 take under- and overflow.
-PAIR_TYPES = ("ball_ball", "ball_rock", "rock_rock", "ball_liner", "rock_liner")
-SPEC_COMPONENTS = ("normal", "shear", "total")
+# Collision spectra: pair types (millbase.table_schema.PAIR_TYPES: ball-ball, ball-rock, rock-rock, ball-liner,
+# rock-liner, ball-mesh, rock-mesh), components (normal, shear, total), quantities (count and energy sum over
+# log bins of the collision energy [J], count and energy sum over log bins of the specific energy [J/kg]);
+# bins 0 and -1 take under- and overflow.
+P_BALL_LINER = PAIR_TYPES.index("ball_liner")      # + kind: 0 ball, 1 rock
+P_BALL_MESH = PAIR_TYPES.index("ball_mesh")
 
 # Indices into the per-step diagnostics vector ``diag``.
 D_TORQUE_Z = 0        # drum torque needed to turn the drum, sum over liner contacts of (q x F_i)_z [N m]
@@ -773,7 +776,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
             if wall_seg[i, 0] != -1:           # (slots fill from the first: all free when it is)
                 for s in range(nslots):
                     if wall_seg[i, s] >= 0 and nh > H_ET:
-                        _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
+                        _record_collision(spec, class_spec, spec_par, P_BALL_LINER + kind[i], wall_hist[i, s, H_EN],
                                           wall_hist[i, s, H_ET], mass[i], cls[i])
                     wall_seg[i, s] = -1
             continue
@@ -952,7 +955,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
         # contacts of the last step that found no successor have ended
         for s in range(nslots):
             if wall_seg[i, s] >= 0 and nh > H_ET:
-                _record_collision(spec, class_spec, spec_par, 3 + kind[i], wall_hist[i, s, H_EN],
+                _record_collision(spec, class_spec, spec_par, P_BALL_LINER + kind[i], wall_hist[i, s, H_EN],
                                   wall_hist[i, s, H_ET], mass[i], cls[i])
         for s in range(nslots):
             if s < nc:
@@ -1085,7 +1088,7 @@ def _mesh_forces(lo, hi, th, mk, pos, vel, omg, radius, mass, inertia, mat, kind
                 e_el += e_c
         for s in range(nslots):
             if m_slot[i, s] >= 0 and nh > H_ET:
-                _record_collision(spec, class_spec, spec_par, 3 + kind[i], m_hist[i, s, H_EN],
+                _record_collision(spec, class_spec, spec_par, P_BALL_MESH + kind[i], m_hist[i, s, H_EN],
                                   m_hist[i, s, H_ET], mass[i], cls[i])
         for s in range(nslots):
             if s < nc:

@@ -320,6 +320,9 @@ class Simulation:
             self._set_meshes([], 0.5 * float(self.radius.max()))
         if "mesh_lost" not in self.__dict__:        # saved before lost mesh contacts were counted
             self.mesh_lost = np.zeros(self.nthreads, np.int64)
+        if self.spec_t.shape[1] < len(K.PAIR_TYPES):    # saved before the mesh pair types of the spectra
+            shape = (self.spec_t.shape[0], len(K.PAIR_TYPES) - self.spec_t.shape[1]) + self.spec_t.shape[2:]
+            self.spec_t = np.concatenate([self.spec_t, np.zeros(shape)], axis=1)
 
     def _set_meshes(self, meshes, rmax):
         """The mesh walls (:mod:`dem.mesh`) as the kernels take them; per-particle contact slots free."""

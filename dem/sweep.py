@@ -493,23 +493,29 @@ def outputs_of(result, case: MillCase) -> dict:
     if result.useful_power_W:
         out[schema.USEFUL_POWER] = float(sum(result.useful_power_W.values())) * scale
     if result.spectra:
+        pairs = _pair_types(case)
         for pt, comps in result.spectra.items():
-            for comp, d in comps.items():
-                out[schema.collision_power(pt, comp)] = d["power_W"] * scale
+            if pt in pairs:
+                for comp, d in comps.items():
+                    out[schema.collision_power(pt, comp)] = d["power_W"] * scale
     return out
+
+
+def _pair_types(case: MillCase) -> tuple:
+    """The spectra's pair types a point of ``case`` reports: the mesh pairs only where it has mesh walls."""
+    return schema.PAIR_TYPES if case.wall_meshes() else tuple(p for p in schema.PAIR_TYPES
+                                                                 if p not in schema.MESH_PAIR_TYPES)
 
 
 def expected_outputs(case: MillCase) -> list[str]:
     """The outputs every point of a sweep of ``case`` gives (:func:`outputs_of`), known before any run."""
-    from ._kernels import PAIR_TYPES, SPEC_COMPONENTS
-
     names = ["net_power_W", "torque_N_m", "toe_angle_deg", "shoulder_angle_deg"]
     if case.wear.models:
         names += ["wear_volume_rate_m3_s"] + [f"wear_{r}_m3_s" for r in REGION_NAMES]
     if case.spectra.record:
         if any(c.breakage_energy_J_kg is not None for c in case.charge):
             names.append("useful_power_W")
-        names += [f"collision_power_{pt}_{comp}_W" for pt in PAIR_TYPES for comp in SPEC_COMPONENTS]
+        names += [schema.collision_power(pt, comp) for pt in _pair_types(case) for comp in schema.SPECTRUM_COMPONENTS]
     return names
 
 

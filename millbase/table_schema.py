@@ -52,8 +52,11 @@ LINER_REGIONS = ("shell", "lifter_leading_face", "lifter_top", "lifter_trailing_
 """Regions of the liner profile, in the order of the engine's region codes (0..3)."""
 LIFTER_FACE_REGIONS = ("lifter_leading_face", "lifter_trailing_face")
 
-PAIR_TYPES = ("ball_ball", "ball_rock", "rock_rock", "ball_liner", "rock_liner")
-"""Collision pair types of the energy spectra (the engine's order)."""
+PAIR_TYPES = ("ball_ball", "ball_rock", "rock_rock", "ball_liner", "rock_liner", "ball_mesh", "rock_mesh")
+"""Collision pair types of the energy spectra (the engine's order; ``dem._kernels`` indexes its spectra by
+it): particle pairs, particles on the liner polyline, particles on mesh walls."""
+MESH_PAIR_TYPES = ("ball_mesh", "rock_mesh")
+"""The pair types only a case with mesh walls has (a mill table of a case without them leaves them out)."""
 SPECTRUM_COMPONENTS = ("normal", "shear", "total")
 
 NET_POWER = "net_power_W"

@@ -73,3 +73,42 @@ def test_cumulative_power_and_useful_power():
     assert useful_power_W(row, par, 1.0, 1.0) == pytest.approx(22.0)
     assert useful_power_W(row, par, 100.0, 1.0) == pytest.approx(12.0)
     assert useful_power_W(row, par, 10 ** 1.5, 1.0) == pytest.approx(12.0 + 0.5 * 2.0)
+
+
+def test_a_collision_with_a_mesh_wall_is_its_own_pair_type(builders):
+    """A ball that hits a mesh wall (a plane of two triangles) lands in the ball-mesh spectrum, with the
+    energy the normal impact loses, and none in the ball-liner one (seed 001 reads the screw's spectra
+    apart from the chamber's)."""
+    from dataclasses import replace
+
+    from milltwin.dem.mesh import make_mesh
+
+    e, v, y = 0.5, 1.0, -0.3
+    half, z0, z1 = 0.2, -0.1, 0.15
+    plane = make_mesh("plane", np.array([[-half, y, z0], [half, y, z0], [half, y, z1], [-half, y, z1]]),
+                      np.array([[0, 2, 1], [0, 3, 2]]), "steel")
+    case = _with_spectra(replace(builders.one_body_case(restitution=e, E=E), meshes=(plane,)))
+    sim = builders.make_sim(case, [(0.0, y + D / 2 + 2e-4, 0.02)], [(0.0, -v, 0.0)], dt=1.6e-6)
+    sim.spec_par[3] = 1.0
+    sim.run(int(0.01 / sim.dt), 0.0)
+    lost = 0.5 * M * v ** 2 * (1 - e ** 2)
+    mesh, liner = PAIR_TYPES.index("ball_mesh"), PAIR_TYPES.index("ball_liner")
+    assert sim.spec[mesh, 0, 0].sum() == 1.0 and sim.spec[liner, 0, 0].sum() == 0.0
+    assert sim.spec[mesh, 0, 1].sum() == pytest.approx(lost, rel=0.01)    # as on the polyline wall, above
+
+
+def test_a_simulation_saved_before_the_mesh_pair_types_resumes_with_them(builders):
+    """A resume point whose spectra have the five pair types of before gains the mesh pairs, empty, with its
+    counts kept (the kernels index the spectra by the pair types of millbase.table_schema)."""
+    import pickle
+
+    case = _with_spectra(builders.one_body_case(E=E))
+    sim = builders.make_sim(case, [(0.0, -0.5 + D / 2 + 2e-4, 0.02)], [(0.0, -1.0, 0.0)], dt=1.6e-6)
+    sim.spec_t[:, 3, 0, 0, 1] = 7.0
+    state = sim.__dict__.copy()
+    state["spec_t"] = sim.spec_t[:, :5].copy()            # as written before
+    old = object.__new__(type(sim))
+    old.__setstate__(state)
+    again = pickle.loads(pickle.dumps(old))
+    assert again.spec_t.shape[1] == len(PAIR_TYPES) == 7
+    assert np.all(again.spec_t[:, 3, 0, 0, 1] == 7.0) and not again.spec_t[:, 5:].any()

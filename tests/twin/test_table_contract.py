@@ -89,7 +89,7 @@ def test_profile_regions_are_the_schema_regions():
 def test_engine_pair_types_are_the_schema_pair_types():
     from milltwin.dem._kernels import PAIR_TYPES, SPEC_COMPONENTS
 
-    assert PAIR_TYPES == schema.PAIR_TYPES and SPEC_COMPONENTS == schema.SPECTRUM_COMPONENTS
+    assert PAIR_TYPES is schema.PAIR_TYPES and SPEC_COMPONENTS is schema.SPECTRUM_COMPONENTS   # one definition
 
 
 def test_writer_refuses_undeclared_names_and_sets_units():
