@@ -269,7 +269,9 @@ def compile_binary(sources, out_dir) -> Path:
     cmd = [cc, *flags, f"-I{sources}", f"-I{headers}", *map(str, srcs), "-o", str(lib), "-lm"]
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode != 0:
-        raise RuntimeError(f"compiling the drive FMU failed ({' '.join(cmd[:2])} ...):\n{p.stderr[-3000:]}")
+        first = next((ln for ln in p.stderr.splitlines() if "error" in ln.lower()), p.stderr.strip()[:200])
+        raise InputError("C compiler", cc, f"could not compile the drive FMU ({first.strip()}); fix the compiler "
+                                           f"(or set $CC), or export the source-only FMU (--source-only)")
     try:   # keep it for the next export; a cache that cannot be written is only slower
         cached.parent.mkdir(parents=True, exist_ok=True)
         data = lib.read_bytes()

@@ -210,7 +210,8 @@ def build(sc, case, t, out):
             except InputError as exc:
                 if exc.field != "C compiler":
                     raise
-                print("no C compiler: the drive FMU is the pythonfmu one (Python slave)")
+                print(f"the native drive FMU could not be built ({exc.allowed}): the drive FMU is the pythonfmu one "
+                      f"(Python slave)")
                 path = export_fmu(out / "drive.fmu", native=False)
         # the FMU is loaded with this mill's table (its load_torque_N_m input), not its built-in Morrell load
         fP = plant.through_charge(lambda s, J, w: float(t.evaluate(schema.NET_POWER, s, J, w, extrapolation="clamp")))

@@ -418,3 +418,20 @@ def test_fmi3_fmu_is_compliant_and_gives_the_fmi2_numbers(fmu, tmp_path):
     with pytest.raises(InputError) as e:
         export_fmu(tmp_path / "py3.fmu", native=False, fmi_version=3)
     assert e.value.field == "--fmi-version"
+
+
+def test_a_broken_compiler_is_one_error_and_the_closed_loop_falls_back(tmp_path, monkeypatch):
+    """A C compiler that fails is one InputError naming it (the CLI: one line, exit 2), and the closed loop
+    then runs on the pythonfmu FMU and says so in its summary."""
+    from milltwin.twin.runner import run
+    from milltwin.twin.scenario import Scenario
+
+    monkeypatch.setenv("CC", "/bin/false")
+    monkeypatch.setenv("MILLTWIN_CACHE_DIR", str(tmp_path / "cache"))
+    with pytest.raises(InputError) as e:
+        export_fmu(tmp_path / "x.fmu")
+    assert e.value.field == "C compiler" and e.value.value == "/bin/false"
+    scen = Path(__file__).resolve().parents[2] / "scenarios" / "mshts_5500x6500_closed_loop_fmu.toml"
+    sc = Scenario.from_toml(scen, {"horizon.duration_h": 0.02, "disturbances.hardness_steps": [[0.01, 1.15]]})
+    r = run(sc, tmp_path / "run")
+    assert r.summary["results"]["drive"] == "drive FMU (fmpy, Python slave)"
