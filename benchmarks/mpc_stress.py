@@ -64,8 +64,10 @@ def report(a, n_done, n, agg, worst, t0, plant):
     rate = agg["solver_failures"] / agg["steps"]
     lines = [
         "# NMPC stress test", "",
-        f"`python benchmarks/mpc_stress.py{' --quick' if a.quick else ''}` — {n} seeded scenarios (seeds "
-        f"100000..{100000 + n - 1}), 10 min each at 30 s (20 steps), EKF in the loop, solver `{a.solver}`, "
+        f"`python benchmarks/mpc_stress.py{' --quick' if a.quick else ''}"
+        f"{' --real-time-iteration' if a.real_time_iteration else ''}` — {n} seeded scenarios (seeds "
+        f"100000..{100000 + n - 1}), 10 min each at 30 s (20 steps), EKF in the loop, solver `{a.solver}`"
+        f"{' (real-time iteration: one SQP iteration per step)' if a.real_time_iteration else ''}, "
         f"horizon 20. Machine: {machine.description()} (load average "
         f"{os.getloadavg()[0]:.1f} when written); wall {wall:.0f} s.",
         "Tables: ANALYTIC seed-003 tables (`mpc.tables.analytic_mill_table`), the plant's drawn from 40 perturbed "
@@ -99,13 +101,17 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="20 scenarios")
     ap.add_argument("-n", type=int, default=1000)
     ap.add_argument("--solver", default="sqp")
-    ap.add_argument("--out", default=str(HERE / "mpc_stress.md"))
+    ap.add_argument("--real-time-iteration", action="store_true",
+                    help="one SQP iteration per step (NMPCSettings.real_time_iteration)")
+    ap.add_argument("--out", default=None, help="default mpc_stress.md (mpc_stress_rti.md with --real-time-iteration)")
     a = ap.parse_args(argv)
+    if a.out is None:
+        a.out = str(HERE / ("mpc_stress_rti.md" if a.real_time_iteration else "mpc_stress.md"))
     n = 20 if a.quick else a.n
     t0 = time.perf_counter()
     table = analytic_mill_table()
     plant = standard_plant(table)
-    ctl = NMPC(plant, NMPCSettings(horizon=20, solver=a.solver))
+    ctl = NMPC(plant, NMPCSettings(horizon=20, solver=a.solver, real_time_iteration=a.real_time_iteration))
     # 40 perturbed truth tables (drawn per scenario), seeded
     prng = np.random.default_rng(7)
     pool = [plant.with_table(analytic_mill_table(AnalyticMill(

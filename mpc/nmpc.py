@@ -79,6 +79,10 @@ class NMPCSettings:
     rescue_with_ipopt       -      solver="sqp": when SQP fails, solve the same step once more with IPOPT
                                    from a cold start before falling back (and rebuild the SQP solver,
                                    whose QP solver may keep a broken active set)
+    real_time_iteration     -      solver="sqp": one SQP iteration per step from the shifted previous
+                                   solution, its iterate used (real-time iteration, Diehl, Bock and
+                                   Schloeder, SIAM J. Control Optim. 43(5), 2005); the first step and
+                                   any step after a fallback still iterate to convergence
     ======================= ====== ===================================================================
     """
 
@@ -94,6 +98,7 @@ class NMPCSettings:
     constraint_margin: float = 0.002
     filter_grid: int = 201
     rescue_with_ipopt: bool = True
+    real_time_iteration: bool = False
 
     def __post_init__(self):
         if not (isinstance(self.horizon, (int, np.integer)) and 1 <= self.horizon <= 500):
@@ -114,6 +119,8 @@ class NMPCSettings:
             raise InputError("constraint_margin", self.constraint_margin, "must be in [0, 0.2)")
         if self.filter_grid < 3:
             raise InputError("filter_grid", self.filter_grid, "must be >= 3")
+        if self.real_time_iteration and self.solver != "sqp":
+            raise InputError("real_time_iteration", True, "needs solver = \"sqp\"")
 
 
 @dataclass
@@ -368,8 +375,7 @@ class NMPC:
                       error_on_fail=False, hessian_approximation="exact", min_step_size=1e-12,
                       convexify_strategy="none")
             self._sqp_args = ("nmpc_sqp", "sqpmethod", self._compiled(nlp, "sqpmethod", sq) if S.codegen else nlp, sq)
-            self._solver_cold = ca.nlpsol(*self._sqp_args)
-            self._solver_warm = self._solver_cold
+            self._build_sqp()
             if S.rescue_with_ipopt:
                 ip = {"print_level": 0, "max_iter": max(int(S.max_iter), 50), "max_cpu_time": float(S.max_time_s),
                       "tol": S.tol, "acceptable_tol": max(10 * S.tol, 1e-5), "sb": "yes", "constr_viol_tol": 1e-8,
@@ -462,6 +468,16 @@ class NMPC:
         return z0, np.zeros(self.nz), np.zeros(self.ng)
 
     # ------------------------------------------------------------------ step
+    def _build_sqp(self):
+        """The SQP solvers: converging from a cold start; warm, the same, or one iteration per step
+        (``real_time_iteration``)."""
+        import casadi as ca
+
+        name, plugin, src, sq = self._sqp_args
+        self._solver_cold = ca.nlpsol(name, plugin, src, sq)
+        self._solver_warm = (ca.nlpsol(name + "_rti", plugin, src, dict(sq, max_iter=1))
+                             if self.settings.real_time_iteration else self._solver_cold)
+
     def make_step(self, x) -> float:
         S = self.settings
         st = _state_of(x, self._state, self.plant)
@@ -492,6 +508,8 @@ class NMPC:
         stats.warm = warm
         z = np.asarray(sol["x"]).ravel()
         ok = bool(st_s.get("success", False)) or stats.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        if S.real_time_iteration and warm and stats.status == "Maximum_Iterations_Exceeded":
+            ok = True                            # the one iteration of a real-time step is its answer
         ok = ok and np.all(np.isfinite(z))
         if ok and S.solver == "sqp" and stats.time_s > S.max_time_s:
             ok, stats.status = False, f"over time budget ({stats.time_s:.3g} s)"
@@ -501,7 +519,7 @@ class NMPC:
 
             stats.primary_failed = True
             if S.qp_solver == "qpoases":        # fresh QP solver state (qpOASES can keep a broken one)
-                self._solver_cold = self._solver_warm = ca.nlpsol(*self._sqp_args)
+                self._build_sqp()
             z0c, lx0c, lg0c = self._initial_guess(speed / wc, m0, H, self.u_prev / wc, False)
             t1 = time.perf_counter()
             sol = self._rescue(x0=np.clip(z0c, self.lbx, self.ubx), p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,

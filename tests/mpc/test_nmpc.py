@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from milltwin.dem.surrogate import SurrogateTable
+from milltwin.millbase.errors import InputError
 from milltwin.mpc import MillPlant, NMPC, NMPCSettings, OreSettings
 from milltwin.mpc.tables import seed003_mill_facts
 from mpc_cases import band_economics, kg_per_filling
@@ -266,3 +267,34 @@ def test_compiled_nlp_equals_the_interpreted_one_and_is_cached(plant, tmp_path, 
     assert c2.compiled_library == lib and __import__("os").stat(lib).st_mtime_ns == mtime   # not recompiled
     assert len(list(tmp_path.rglob("*.so"))) == 1
 
+
+
+def test_real_time_iterations_track_the_converged_sqp(plant):
+    """Real-time iteration (one SQP iteration per step from the shifted previous solution, Diehl et al.
+    2005): every step is an answer (no fallback), holds the hard limits (the filter checks each setpoint, see
+    _track_prev), takes one iteration after the first, and follows the converged SQP's setpoints through a
+    hardness step to within 1 % of critical speed (measured 0.6-0.9 %, benchmarks/mpc_rti.md) and to 1e-3 of
+    it once the loop is steady."""
+    wc = plant.critical_speed_rad_s
+    F = 250 / 3.6
+    kw = dict(max_time_s=NO_TIME_LIMIT_S, horizon=20, solver="sqp", rescue_with_ipopt=False)
+    full, rti = NMPC(plant, NMPCSettings(**kw)), NMPC(plant, NMPCSettings(real_time_iteration=True, **kw))
+    x = np.array([0.80 * wc, plant.charge.holdup_at_filling(0.42), 1.0])
+    diffs = []
+    for k in range(24):
+        H = 1.2 if k >= 8 else 1.0
+        st = {"speed_rad_s": x[0], "ore_holdup_kg": x[1], "hardness": H, "liner_state": 0.0, "feed_kg_s": F}
+        u = rti.make_step(st)
+        full.u_prev = rti._checked_prev              # the same problem for both
+        u_full = full.make_step(st)
+        s = rti.last_solve
+        assert s.success and not s.fallback, s
+        if k > 0:
+            assert s.iterations == 1
+        diffs.append(abs(u - u_full) / wc)
+        x = np.asarray(plant.f_step(x, u, [0.0, F], 30.0)).ravel()
+    assert max(diffs) < 1e-2
+    assert max(diffs[-4:]) < 1e-3
+    with pytest.raises(InputError) as e:
+        NMPCSettings(real_time_iteration=True, solver="ipopt")
+    assert e.value.field == "real_time_iteration"
