@@ -178,7 +178,7 @@ def build(sc, case, t, out):
     c = sc.controller
     if c.type == "nmpc":
         ctrl = mpc.NMPC(plant, mpc.NMPCSettings(horizon=c.prediction_horizon_steps, sample_time_s=Ts, solver=c.solver,
-                                                max_time_s=c.max_time_s))
+                                                max_time_s=c.max_time_s, real_time_iteration=c.real_time_iteration))
     elif c.type == "fixed_speed":
         ctrl = mpc.FixedSpeed(plant, speed_rad_s=s0 * wc, sample_time_s=Ts)
     else:

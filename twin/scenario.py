@@ -168,6 +168,7 @@ class ControllerSpec:
     max_time_s: float = 1.0                    # NMPC time budget per step [s]
     economics: dict = field(default_factory=dict)      # mpc.EconomicSettings fields given
     power_bias_rate_std_W: float = 0.0         # EKF: random-walk intensity of a power-model bias state (0: none)
+    real_time_iteration: bool = False          # NMPC with solver "sqp": one SQP iteration per step
 
 
 @dataclass(frozen=True)
@@ -636,6 +637,9 @@ def _controller(t: _T) -> ControllerSpec:
     mt = t.get("max_time_s", "float", 1.0, check=lambda v: 0 < v <= 3600, allowed="must be in (0, 3600] s")
     pb = t.get("power_bias_rate_std_W", "float", 0.0, check=lambda v: 0 <= v <= 1e5,
                allowed="must be in [0, 1e5] W per sqrt(s) (0: no power-bias state in the EKF)")
+    rti = t.get("real_time_iteration", "bool", False)
+    if rti and solver != "sqp":
+        raise InputError("controller.real_time_iteration", True, "needs controller.solver = \"sqp\"")
     econ = {}
     for key in ("ore_value_per_t", "move_penalty_per_pct2", "holdup_penalty_per_h"):
         if t.has(key):
@@ -658,7 +662,7 @@ def _controller(t: _T) -> ControllerSpec:
     t.finish()
     if typ == "power_pi" and psp is None:
         raise InputError("controller.power_setpoint_W", None, "is required for the power PI baseline")
-    return ControllerSpec(typ, est, n, psp, gain, ti, solver, mt, econ, pb)
+    return ControllerSpec(typ, est, n, psp, gain, ti, solver, mt, econ, pb, rti)
 
 
 def _disturbances(t: _T, duration_s) -> dict:
