@@ -284,6 +284,25 @@ def compile_binary(sources, out_dir) -> Path:
     return lib
 
 
+VARIABLE_KINDS = {"parameter": ("parameter", "fixed", "exact"), "input": ("input", "continuous", None),
+                  "constant": ("local", "constant", "exact"), "output": ("output", "continuous", "calculated")}
+"""(causality, variability, initial) of each kind of Real variable, in both FMI versions."""
+
+
+def _units_logs_experiment(root, meta) -> None:
+    """UnitDefinitions (the SI unit each variable's name states), LogCategories and DefaultExperiment, as
+    FMI 2.0 and 3.0 both write them."""
+    from . import fmu as _fmu
+
+    units = sorted({u for n, *_ in meta["reals"] if (u := _fmu.unit_of(n)) is not None} | {"s"})
+    ud = ET.SubElement(root, "UnitDefinitions")
+    for u in units:
+        ET.SubElement(ET.SubElement(ud, "Unit", name=u), "BaseUnit", _fmu._UNITS[u])
+    lc = ET.SubElement(root, "LogCategories")
+    ET.SubElement(lc, "Category", name="logStatusError", description="errors: bad input, no equilibrium, a failed step")
+    ET.SubElement(root, "DefaultExperiment", _fmu.DEFAULT_EXPERIMENT)
+
+
 def model_description(meta: dict) -> bytes:
     """The FMI 2.0 modelDescription.xml of a native drive FMU."""
     from datetime import datetime, timezone
@@ -304,13 +323,7 @@ def model_description(meta: dict) -> bytes:
     files = ET.SubElement(cs, "SourceFiles")
     for f in meta["sources"]:
         ET.SubElement(files, "File", name=f)
-    units = sorted({u for n, *_ in meta["reals"] if (u := _fmu.unit_of(n)) is not None} | {"s"})
-    ud = ET.SubElement(root, "UnitDefinitions")
-    for u in units:
-        ET.SubElement(ET.SubElement(ud, "Unit", name=u), "BaseUnit", _fmu._UNITS[u])
-    lc = ET.SubElement(root, "LogCategories")
-    ET.SubElement(lc, "Category", name="logStatusError", description="errors: bad input, no equilibrium, a failed step")
-    ET.SubElement(root, "DefaultExperiment", _fmu.DEFAULT_EXPERIMENT)
+    _units_logs_experiment(root, meta)
     mv = ET.SubElement(root, "ModelVariables")
     outputs = []
 
@@ -326,14 +339,8 @@ def model_description(meta: dict) -> bytes:
         index += 1
         unit = _fmu.unit_of(name)
         attrs = {} if unit is None else {"unit": unit}
-        if kind == "parameter":
-            sv = var(name, vr, "parameter", "fixed", desc, "exact")
-        elif kind == "input":
-            sv = var(name, vr, "input", "continuous", desc)
-        elif kind == "constant":
-            sv = var(name, vr, "local", "constant", desc, "exact")
-        else:
-            sv = var(name, vr, "output", "continuous", desc, "calculated")
+        sv = var(name, vr, *VARIABLE_KINDS[kind][:2], desc, VARIABLE_KINDS[kind][2])
+        if kind == "output":
             outputs.append(index)
         if kind != "output":
             attrs["start"] = repr(float(start))
@@ -373,22 +380,14 @@ def model_description3(meta: dict) -> bytes:
         "canSerializeFMUState": "false", "providesDirectionalDerivatives": "false",
         "providesAdjointDerivatives": "false", "canHandleVariableCommunicationStepSize": "true",
         "maxOutputDerivativeOrder": "0", "providesIntermediateUpdate": "false", "hasEventMode": "false"})
-    units = sorted({u for n, *_ in meta["reals"] if (u := _fmu.unit_of(n)) is not None} | {"s"})
-    ud = ET.SubElement(root, "UnitDefinitions")
-    for u in units:
-        ET.SubElement(ET.SubElement(ud, "Unit", name=u), "BaseUnit", _fmu._UNITS[u])
-    lc = ET.SubElement(root, "LogCategories")
-    ET.SubElement(lc, "Category", name="logStatusError", description="errors: bad input, no equilibrium, a failed step")
-    ET.SubElement(root, "DefaultExperiment", _fmu.DEFAULT_EXPERIMENT)
+    _units_logs_experiment(root, meta)
     mv = ET.SubElement(root, "ModelVariables")
     n = len(meta["reals"])
     ET.SubElement(mv, "Float64", {"name": "time", "valueReference": str(n + 2), "causality": "independent",
                                   "variability": "continuous", "unit": "s", "description": "simulation time"})
     outputs = []
-    kinds = {"parameter": ("parameter", "fixed", "exact"), "input": ("input", "continuous", None),
-             "constant": ("local", "constant", "exact"), "output": ("output", "continuous", "calculated")}
     for vr, (name, start, kind, desc) in enumerate(meta["reals"]):
-        causality, variability, initial = kinds[kind]
+        causality, variability, initial = VARIABLE_KINDS[kind]
         a = {"name": name, "valueReference": str(vr), "causality": causality, "variability": variability,
              "description": desc}
         if initial:
