@@ -515,8 +515,6 @@ class NMPC:
             ok, stats.status = False, f"over time budget ({stats.time_s:.3g} s)"
         injected = self.failure_injector is not None and self.failure_injector(self.step_index)
         if not ok and not injected and S.solver == "sqp" and S.rescue_with_ipopt:
-            import casadi as ca
-
             stats.primary_failed = True
             if S.qp_solver == "qpoases":        # fresh QP solver state (qpOASES can keep a broken one)
                 self._build_sqp()

@@ -142,8 +142,8 @@ def test_truncated_checkpoint_point_is_named(tmp_path):
     shutil.copytree(SC / "tables/lab_ball_mill_305.checkpoint", ck)
     victim = sorted((ck / "points").glob("*.json"))[3]
     victim.write_text(victim.read_text()[:40])
+    import milltwin.dem.simulation  # noqa: F401  (the submodule patched below)
     from milltwin import dem
-    import milltwin.dem.simulation  # noqa: F401
     with pytest.MonkeyPatch.context() as mp:   # the real sweep runner reads the checkpoint; no DEM may start
         from test_fuzz_inputs import _stop
 

@@ -44,14 +44,11 @@ def _stop(*a, **k):
 
 @contextlib.contextmanager
 def no_work():
-    from milltwin import dem
-    import milltwin.dem.simulation  # noqa: F401
-    from milltwin import dem
+    import milltwin.dem.simulation  # noqa: F401  (the submodules patched below)
     import milltwin.dem.sweep  # noqa: F401
-    from milltwin import drive_models
     import milltwin.drive_models.system  # noqa: F401
-    from milltwin import twin
     import milltwin.twin.runner  # noqa: F401
+    from milltwin import dem, drive_models, twin
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(dem.simulation.Simulation, "__init__", _stop)
         mp.setattr(dem.sweep, "run_points", _stop)
