@@ -528,10 +528,11 @@ class Simulation:
         bodies, contact, liner, pairs, walls, tallies, scratch = self._groups()
         build = K.ListBuild(self.nb_start_b, self.nb_j_b, self.nb_hist_b, self.cell_of, self.cell_count,
                             self.cell_first, self.cell_items)
+        r_in, r_out = self.r_annulus
         return (todo, done, self.dt, self.length, self.gravity_vec, self.box_half, self.skin, self.cell_size,
                 bodies, contact, liner, pairs, build, walls, tallies, scratch, self._mesh_args(),
                 float(omega_drum_rad_s), self.free_min_steps, int(sample_every), samples, self.angle_hist,
-                self.r_annulus[0], self.r_annulus[1], COROTATION_TOLERANCE, self.phi_prev, self.phi_turned,
+                r_in, r_out, COROTATION_TOLERANCE, self.phi_prev, self.phi_turned,
                 self.case.numerics.overlap_limit, self.state, self.shell_turns)
 
     def _run_chunks(self, n_steps, omega_drum_rad_s, sample_every, progress, samples, chunk, R_escape, sort,

@@ -23,15 +23,16 @@ class MillDrive(Fmi2Slave):
         if res and os.path.isdir(res) and res not in sys.path:
             sys.path.insert(0, res)
         from milltwin.drive_models.drive import DRIVE_OUTPUT_DESCRIPTIONS, DRIVE_OUTPUTS
+        from milltwin.drive_models.drivetrain import SEED003_START_SPEED_RAD_S
 
         self._outputs = DRIVE_OUTPUTS
         self.fidelity = 1                 # 1: dq motor, 0: reduced (steady-state) motor
         self.substep_s = 1e-3             # RK4 substep [s]
-        self.initial_mill_speed_rad_s = 1.3341    # 12.74 rpm [rad/s]
+        self.initial_mill_speed_rad_s = SEED003_START_SPEED_RAD_S
         self.initial_filling_fraction = 0.42
         self.liner_wear_state = 0.0
         self.ramp_rate_Hz_s = 2.0
-        self.mill_speed_setpoint_rad_s = 1.3341
+        self.mill_speed_setpoint_rad_s = SEED003_START_SPEED_RAD_S
         self.filling_fraction = 0.42
         self.builtin_load = True          # True: the built-in Morrell load of the filling; False: load_torque_N_m
         self.load_torque_N_m = 0.0        # the importer's charge torque at the mill (used when builtin_load is False)

@@ -58,11 +58,11 @@ def _export(args) -> int:
 def _read_nameplate(path):
     """A motor nameplate from a TOML file: the fields of :class:`drive_models.motor.Nameplate`, at the top
     level or under ``[nameplate]`` or ``[drive.nameplate]`` as in a scenario."""
-    import dataclasses
     import tomllib
 
     from milltwin.millbase.errors import InputError
-    from .motor import Nameplate
+    from milltwin.millbase.toml_reader import TomlTable
+    from .motor import Nameplate, read_nameplate
 
     try:
         with open(path, "rb") as fh:
@@ -71,17 +71,12 @@ def _read_nameplate(path):
         raise InputError("--nameplate", path, "file not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError("--nameplate", path, f"is not valid TOML ({exc})") from None
-    d = d.get("drive", d)
-    d = d.get("nameplate", d)
-    fields = dataclasses.fields(Nameplate)
-    known = {f.name for f in fields}
-    unknown = sorted(set(d) - known)
-    if unknown:
-        raise InputError(f"nameplate.{unknown[0]}", d[unknown[0]], f"is not a nameplate field ({', '.join(sorted(known))})")
-    missing = [f.name for f in fields if f.default is dataclasses.MISSING and f.name not in d]
-    if missing:
-        raise InputError(f"nameplate.{missing[0]}", None, "is required")
-    return Nameplate(**d)
+    where = "nameplate"
+    if isinstance(d.get("drive"), dict):
+        d, where = d["drive"], "drive.nameplate"
+    if isinstance(d.get("nameplate"), dict):
+        d = d["nameplate"]
+    return Nameplate(**read_nameplate(TomlTable(d, where)))
 
 
 def _simulate(args) -> int:

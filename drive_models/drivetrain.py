@@ -370,6 +370,9 @@ SEED003_MILL = MillGeometry(
 
 SEED003_GEAR_RATIO = 150.0 / 13.69
 """Motor rated 150 rpm / mill 13.69 rpm (seed 003's operating speed) [-]."""
+SEED003_START_SPEED_RAD_S = 12.74 * 2.0 * math.pi / 60.0
+"""12.74 rpm [rad/s]: seed 003's recalculated speed for wave lining 1 (Sec. 4.2.2), where the seed-003 drive's
+FMUs and speed-step examples start."""
 
 
 def seed003_drivetrain(liner_wear_state: float = 0.0, filling_fraction: float | None = None) -> DriveTrain:

@@ -28,6 +28,16 @@ HERE = Path(__file__).resolve().parent
 SLAVE_MODULE = "milltwin_drive_fmu"
 
 
+def check_fmu_path(out) -> Path:
+    """The FMU file to write: a name ending in ``.fmu`` in a folder that exists (else an InputError on --out)."""
+    out = Path(out)
+    if out.suffix != ".fmu":
+        raise InputError("--out", str(out), "must be a file name ending in .fmu")
+    if out.parent and not out.parent.exists():
+        raise InputError("--out", str(out), "its directory does not exist")
+    return out
+
+
 DRIVE_FILE = "drive_params.pkl"
 """The exported drive's parameters in the FMU's resources (absent: the seed-003 drive)."""
 
@@ -56,11 +66,7 @@ def export_fmu(out: str | Path = "drive.fmu", system=None, *, native: bool = Tru
                                  fmi_version=fmi_version)
     if fmi_version != 2:
         raise InputError("--fmi-version", fmi_version, "the pythonfmu FMU is FMI 2.0 only (leave out --python for FMI 3.0)")
-    out = Path(out)
-    if out.suffix != ".fmu":
-        raise InputError("--out", str(out), "must be a file name ending in .fmu")
-    if out.parent and not out.parent.exists():
-        raise InputError("--out", str(out), "its directory does not exist")
+    out = check_fmu_path(out)
     try:
         from pythonfmu import FmuBuilder
     except ImportError as exc:  # pragma: no cover - dependency missing

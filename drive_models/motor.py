@@ -515,6 +515,32 @@ class Nameplate:
         return self.rated_power_W / (SQRT3 * self.rated_voltage_V * self.rated_current_A * self.efficiency)
 
 
+def read_nameplate(t) -> dict:
+    """The fields of a nameplate table (a :class:`millbase.toml_reader.TomlTable`: errors name its path, e.g.
+    ``drive.nameplate.<field>``), typed and checked by :class:`Nameplate`; an unknown or missing field is
+    an InputError naming it. Shared by scenarios' ``[drive.nameplate]`` and ``milltwin drive export-fmu
+    --nameplate``."""
+    from dataclasses import MISSING
+    from dataclasses import fields as dc_fields
+
+    kinds = {f.name: ("int" if f.name == "pole_pairs" else "str" if f.name in ("name", "source") else "float")
+             for f in dc_fields(Nameplate)}
+    out = {}
+    for k in t.data:
+        if k not in kinds:
+            raise InputError(t.name(k), t.data[k], f"unknown key; allowed: {', '.join(kinds)}")
+        out[k] = t.get(k, kinds[k])
+    try:
+        Nameplate(**out)
+    except TypeError:
+        missing = [f.name for f in dc_fields(Nameplate) if f.default is MISSING and f.default_factory is MISSING
+                   and f.name not in out]
+        raise InputError(t.name(missing[0] if missing else "?"), None, "is required") from None
+    except InputError as exc:
+        raise InputError(t.name(exc.field), exc.value, exc.allowed) from None
+    return out
+
+
 def fit_nameplate(n: Nameplate) -> InductionMotorParams:
     """Fit the T-circuit to a nameplate so that the rated point is reproduced.
 

@@ -48,14 +48,15 @@ FIDELITIES = {1: "dq", 0: "reduced"}
 GENERATION_TOOL = "milltwin drive_models.native_fmu"
 """The ``generationTool`` of a native FMU's model description (how an importer tells it from the pythonfmu one)."""
 
-# Real variables in value-reference order (the C interface's MT_VR_* follow this order)
+# Real variables in value-reference order (the C interface's MT_VR_* follow this order); None: the drive's
+# start speed (:func:`_start_speed`)
 REAL_PARAMETERS = (
     ("substep_s", 1e-3, "RK4 substep [s]"),
-    ("initial_mill_speed_rad_s", 1.3341, "initial steady mill speed [rad/s]"),
+    ("initial_mill_speed_rad_s", None, "initial steady mill speed [rad/s]"),
     ("initial_filling_fraction", 0.42, "initial filling [-] (the built-in load's)"),
 )
 REAL_INPUTS = (
-    ("mill_speed_setpoint_rad_s", 1.3341, "mill speed setpoint [rad/s]"),
+    ("mill_speed_setpoint_rad_s", None, "mill speed setpoint [rad/s]"),
     ("filling_fraction", 0.42, "charge filling [-] (read by the built-in load)"),
     ("load_torque_N_m", 0.0, "charge torque at the mill [N m], held over the step (when builtin_load is false)"),
 )
@@ -183,12 +184,11 @@ def generate_sources(dest, system=None, *, liner_wear_state: float = 0.0, ramp_r
             f'{{{pad(fn(f"guess{k}") for k in ks)}}}, {{{pad(fn(f"res{k}") for k in ks)}}}, '
             f'{{{", ".join(f"{tag}_typ{k}" for k in ks)}{", 0" * (2 - len(info))}}}}}')
     cg.generate(str(dest) + os.sep)
-    reals = [(n, v, "parameter", d) for n, v, d in REAL_PARAMETERS]
-    reals[1] = (reals[1][0], _default_speed(models[1]), "parameter", reals[1][3])
-    reals += [(n, v, "input", d) for n, v, d in REAL_INPUTS]
-    reals[3] = (reals[3][0], reals[1][1], "input", reals[3][3])
     from .drive import DRIVE_OUTPUT_DESCRIPTIONS
 
+    w0 = _start_speed(models[1])
+    reals = [(n, w0 if v is None else v, kind, d)
+             for group, kind in ((REAL_PARAMETERS, "parameter"), (REAL_INPUTS, "input")) for n, v, d in group]
     reals += [(n, 0.0, "output", DRIVE_OUTPUT_DESCRIPTIONS[n]) for n in DRIVE_OUTPUTS]
     constants = []
     if system is None:
@@ -224,10 +224,13 @@ def generate_sources(dest, system=None, *, liner_wear_state: float = 0.0, ramp_r
                            f"native C from drive_models (CasADi {ca.__version__} code generation)"}
 
 
-def _default_speed(system) -> float:
-    """The 12.74 rpm of seed 003 for its drive; another drive's rated motor speed through its gear."""
+def _start_speed(system) -> float:
+    """Where the FMU starts by default [rad/s]: the seed-003 drive at :data:`SEED003_START_SPEED_RAD_S`,
+    another drive at its rated motor speed through its gear."""
+    from .drivetrain import SEED003_START_SPEED_RAD_S
+
     d, m = system.params.drivetrain, system.params.motor
-    return 1.3341 if d.name == "seed003_geared" else float(m.rated_speed_rad_s / d.gear_ratio)
+    return SEED003_START_SPEED_RAD_S if d.name == "seed003_geared" else float(m.rated_speed_rad_s / d.gear_ratio)
 
 
 def cache_dir() -> Path:
@@ -443,13 +446,11 @@ def export_native_fmu(out="drive.fmu", system=None, *, liner_wear_state: float =
     source_only : bool  Ship the C sources without a binary (the importer compiles them).
     fmi_version : int  2 (FMI 2.0) or 3 (FMI 3.0): the same drive, stepping and numbers.
     """
-    out = Path(out)
+    from .fmu import check_fmu_path
+
+    out = check_fmu_path(out)
     if fmi_version not in (2, 3):
         raise InputError("--fmi-version", fmi_version, "must be 2 or 3")
-    if out.suffix != ".fmu":
-        raise InputError("--out", str(out), "must be a file name ending in .fmu")
-    if out.parent and not out.parent.exists():
-        raise InputError("--out", str(out), "its directory does not exist")
     if not 0.0 <= liner_wear_state <= 1.0:
         raise InputError("--liner-wear-state", liner_wear_state, "must be in [0, 1]")
     with tempfile.TemporaryDirectory(prefix="milltwin_native_fmu_") as tmp:

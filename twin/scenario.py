@@ -584,31 +584,13 @@ def _drive(t: _T, kind, resolve) -> DriveSpec:
 
 
 def _nameplate(t: _T | None) -> dict | None:
-    """A motor nameplate table, typed and checked by :class:`drive_models.motor.Nameplate` here (errors
-    name ``drive.nameplate.<field>``)."""
+    """A motor nameplate table (:func:`drive_models.motor.read_nameplate`; errors name
+    ``drive.nameplate.<field>``)."""
     if t is None:
         return None
-    from dataclasses import MISSING
-    from dataclasses import fields as dc_fields
+    from milltwin.drive_models.motor import read_nameplate
 
-    from milltwin.drive_models.motor import Nameplate
-
-    kinds = {f.name: ("int" if f.name == "pole_pairs" else "str" if f.name in ("name", "source") else "float")
-             for f in dc_fields(Nameplate)}
-    out = {}
-    for k in t.data:
-        if k not in kinds:
-            raise InputError(t.name(k), t.data[k], f"unknown key; allowed: {', '.join(kinds)}")
-        out[k] = t.get(k, kinds[k])
-    try:
-        Nameplate(**out)
-    except TypeError:
-        missing = [f.name for f in dc_fields(Nameplate) if f.default is MISSING and f.default_factory is MISSING
-                   and f.name not in out]
-        raise InputError(t.name(missing[0] if missing else "?"), None, "is required") from None
-    except InputError as exc:
-        raise InputError(t.name(exc.field), exc.value, exc.allowed) from None
-    return out
+    return read_nameplate(t)
 
 
 _MILL_INERTIA_KEYS = {"shell_thickness_m": (0.0, 1.0), "ends_mass_kg": (0.0, 1e7), "ends_radius_of_gyration_m": (0.0, 20.0),

@@ -322,7 +322,9 @@ def test_cli_export_from_a_nameplate(tmp_path, capsys):
     assert "nameplate" in capsys.readouterr().out
     res = simulate_fmu(out, np.arange(0.0, 1.0 + 1e-9, 0.1), np.full(11, 12.74 * RPM), fidelity=1,
                        initial_mill_speed_rad_s=12.74 * RPM)
-    assert res["mill_speed_rad_s"][-1] == pytest.approx(12.74 * RPM, rel=1e-3)   # held at its equilibrium
+    # held at its equilibrium: V/f with slip compensation holds the set speed to within its residual slip
+    # (3.8e-4 on the seed-003 motor at this load), so 1e-3
+    assert res["mill_speed_rad_s"][-1] == pytest.approx(12.74 * RPM, rel=1e-3)
     np_file.write_text("[nameplate]\nrated_power_W = 4.0e6\nrated_volts = 4160.0\n")
     with pytest.raises(InputError) as e:
         args.func(args)
