@@ -1,6 +1,6 @@
 """NMPC solve time with real-time iterations against the converged SQP, on the same closed loop.
 
-    python benchmarks/mpc_rti.py [--horizons 10 20 40] [--repeats 3] [--out benchmarks/mpc_rti.md]
+    python benchmarks/mpc_rti.py [--horizons 10 20 40] [--repeats 3] [--codegen] [--out benchmarks/mpc_rti.md]
 
 The loop of ``benchmarks/mpc_solve_time.py`` (the analytic seed-003 plant, 40 steps of 30 s from 80 % of
 critical, a hardness step after 10 steps and a feed step after 25; the controller's own model as plant): SQP +
@@ -8,6 +8,7 @@ qpOASES iterated to convergence, and the same with ``real_time_iteration`` (one 
 the shifted previous solution; the first step converges). Reported per horizon: median, p95 and max of the
 ``make_step`` wall time (the first step excluded from median and p95), and the largest setpoint difference
 between the two, as a fraction of critical speed. Repeats are interleaved; the times are medians over them.
+``--codegen``: the NLP's functions compiled by gcc (NMPCSettings.codegen, with the stage-wise Hessian).
 """
 from __future__ import annotations
 
@@ -35,6 +36,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--out", default=None, help="Markdown report (default: print only)")
+    ap.add_argument("--codegen", action="store_true", help="compile the NLP's functions with gcc")
     a = ap.parse_args(argv)
     plant = standard_plant(analytic_mill_table())
     wc = plant.critical_speed_rad_s
@@ -45,7 +47,8 @@ def main(argv=None):
         us = {}
         for _ in range(a.repeats):
             for rti in (False, True):
-                S = NMPCSettings(horizon=N, sample_time_s=DT, solver="sqp", real_time_iteration=rti)
+                S = NMPCSettings(horizon=N, sample_time_s=DT, solver="sqp", real_time_iteration=rti,
+                                 codegen=a.codegen)
                 t, its, u, (fails, primary), _build = run_ours(plant, S, a.steps)
                 res[rti].append((np.median(t[1:]), np.percentile(t[1:], 95), t.max(), fails, primary,
                                  float(np.median(its[1:]))))
@@ -53,14 +56,15 @@ def main(argv=None):
         d = float(np.max(np.abs(us[True] - us[False]))) / wc
         for rti in (False, True):
             r = res[rti]
-            rows.append((N, "SQP + qpOASES, real-time iteration" if rti else "SQP + qpOASES, converged",
+            name = "SQP + qpOASES" + (" + gcc" if a.codegen else "")
+            rows.append((N, f"{name}, real-time iteration" if rti else f"{name}, converged",
                          1e3 * statistics.median(x[0] for x in r), 1e3 * statistics.median(x[1] for x in r),
                          1e3 * max(x[2] for x in r), statistics.median(x[5] for x in r),
                          max(x[3] for x in r), max(x[4] for x in r), d if rti else None))
             print(rows[-1], flush=True)
     lines = [f"# NMPC: real-time iterations against the converged SQP, {date.today().isoformat()}", "",
              f"Machine: {machine.description()}; load average {load0} at the start, {machine.load_average()} at the end.",
-             f"`python benchmarks/mpc_rti.py --repeats {a.repeats}`: {a.steps} closed-loop steps of {DT:g} s per run "
+             f"`python benchmarks/mpc_rti.py --repeats {a.repeats}{' --codegen' if a.codegen else ''}`: {a.steps} closed-loop steps of {DT:g} s per run "
              "(the loop of mpc_solve_time.py), medians over the interleaved repeats; the first step is excluded from "
              "median and p95.", "",
              "| horizon | solver | median ms | p95 ms | max ms | median iterations | failures (after rescue / primary) "

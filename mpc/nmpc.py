@@ -310,7 +310,8 @@ class NMPC:
         U = M.sym("U", 1, N)         # s setpoints
         E = M.sym("E", 1, N)         # holdup slack / Ms, stages 1..N
         P = M.sym("P", 6)            # s0, M0 / Ms, H0, w, F, u_prev (s)
-        ctx_w = ca.Function("nmpc_context", [pw], [pl.context_vector(pw[0])])(P[3:5])
+        ctx_w_fn = ca.Function("nmpc_context", [pw], [pl.context_vector(pw[0])])
+        ctx_w = ctx_w_fn(P[3:5])
         prevs = ca.horzcat(P[5], U[:, :N - 1])
         Xf = ca.horzcat(P[0:3], X)   # stages 0..N
         if S.codegen:
@@ -332,6 +333,11 @@ class NMPC:
             # whole space (Finsler's lemma) and the SQP keeps exact-Hessian steps (2 iterations median warm)
             J_obj = J_obj + 0.5 * SQP_GAP_PENALTY * ca.sumsqr(ca.vec(dyn))
         nlp = {"x": z, "p": P, "f": J_obj, "g": g}
+        self._stage_fn, self._context_fn = stage, ctx_w_fn
+        # compiled, the stage-wise Hessian replaces CasADi's (uncompiled, in CasADi's virtual machine, it is
+        # no faster than CasADi's own)
+        hess = (self._stage_hessian(stage, N, ctx_w_fn, SQP_GAP_PENALTY) if S.solver == "sqp" and S.codegen
+                else None)
         self._blocks = {"X": (0, 3 * N, 3), "U": (3 * N, N, 1), "E": (4 * N, N, 1)}
         ng_dyn, ng_ramp, ng_out, ng_soft = 3 * N, N, 4 * N, 2 * N
         self._gblocks = [(ng_dyn, 3), (ng_ramp, 1), (ng_out, 4), (ng_soft, 2)]
@@ -374,7 +380,10 @@ class NMPC:
                       tol_du=S.tol, print_header=False, print_iteration=False, print_time=False, print_status=False,
                       error_on_fail=False, hessian_approximation="exact", min_step_size=1e-12,
                       convexify_strategy="none")
-            self._sqp_args = ("nmpc_sqp", "sqpmethod", self._compiled(nlp, "sqpmethod", sq) if S.codegen else nlp, sq)
+            # the library holds the stage-wise Hessian as its nlp_hess_l (the solver loading it must not be
+            # given the uncompiled one again)
+            self._sqp_args = ("nmpc_sqp", "sqpmethod",
+                              self._compiled(nlp, "sqpmethod", sq, hess_lag=hess) if S.codegen else nlp, sq)
             self._build_sqp()
             if S.rescue_with_ipopt:
                 ip = {"print_level": 0, "max_iter": max(int(S.max_iter), 50), "max_cpu_time": float(S.max_time_s),
@@ -383,10 +392,61 @@ class NMPC:
                 self._rescue = ca.nlpsol("nmpc_rescue", "ipopt", self._compiled(nlp, "ipopt") if S.codegen else nlp,
                                          dict(print_time=False, error_on_fail=False, ipopt=ip))
 
-    def _compiled(self, nlp, plugin, opts=None) -> str:
+    @staticmethod
+    def _stage_hessian(stage, N: int, context, gap_penalty: float):
+        """The Hessian of the NLP's Lagrangian assembled from the stages' own Hessians.
+
+        The Lagrangian is a sum over the stages (the objective's terminal term is linear): stage k's part,
+        ``lam_f (cost_k + gap_penalty / 2 |dyn_k|^2) + lam_k' (dyn_k, ramp_k, out_k, soft_k)``, depends on
+        the nine values (X_{k-1}, X_k, U_k, U_{k-1}, E_k), and its 9 x 9 Hessian is one symbolic (SX)
+        expression, evaluated for all stages by one mapped call and scattered into the NLP's sparse Hessian
+        by a constant matrix (stage 0's X_{-1} and U_{-1} are parameters: their rows are dropped). It equals
+        CasADi's own Hessian of the whole Lagrangian (tested), which colours the horizon's Hessian and
+        differentiates the mapped stage once per colour: compiled, 1.7 ms against 0.19 ms per evaluation at
+        N = 20 (benchmarks/mpc_stage_hessian.md).
+        Returns the function ``nlp_hess_l(x, p, lam_f, lam_g) -> hess_gamma_x_x`` for ``hess_lag``."""
+        import casadi as ca
+
+        SX, MX = ca.SX, ca.MX
+        ins = [SX.sym(stage.name_in(i), stage.sparsity_in(i)) for i in range(stage.n_in())]
+        xk, xk1, uk, prev, ek = ins[:5]
+        dyn, ramp, out, soft, cost = stage(*ins)
+        lam_f, lam_k = SX.sym("lam_f"), SX.sym("lam_k", 10)
+        lag = lam_f * (cost + 0.5 * gap_penalty * ca.sumsqr(dyn)) + ca.dot(lam_k, ca.vertcat(dyn, ramp, out, soft))
+        v = ca.vertcat(xk, xk1, uk, prev, ek)
+        hk = ca.hessian(lag, v)[0]
+        sp_k = hk.sparsity()
+        rows, cols = sp_k.get_triplet()
+        hess_k = ca.Function("nmpc_stage_hessian", [*ins, lam_f, lam_k], [ca.vertcat(*hk.nonzeros())])
+        # where each of the nine local values sits in z = (vec(X), U, E); -1: a parameter at stage 0
+        def place(k):
+            return ([3 * (k - 1) + i if k else -1 for i in range(3)] + [3 * k + i for i in range(3)]
+                    + [3 * N + k, 3 * N + k - 1 if k else -1, 4 * N + k])
+        nz_k = len(rows)
+        trip = [(gi, gj, k * nz_k + q) for k in range(N) for q, (i, j) in enumerate(zip(rows, cols))
+                for gi, gj in [(place(k)[i], place(k)[j])] if gi >= 0 and gj >= 0]
+        nzv = 4 * N + N
+        target = ca.Sparsity.triplet(nzv, nzv, [t[0] for t in trip], [t[1] for t in trip])
+        # the position of each triplet's entry among the target's nonzeros (column-major)
+        lookup = ca.DM(target, np.arange(target.nnz(), dtype=float))
+        pos = [int(lookup[t[0], t[1]]) for t in trip]
+        scatter = ca.DM(ca.Sparsity.triplet(target.nnz(), N * nz_k, pos, [t[2] for t in trip]), 1.0)
+        z, p, lf, lg = MX.sym("x", nzv), MX.sym("p", 6), MX.sym("lam_f"), MX.sym("lam_g", 10 * N)
+        X, U, E = ca.reshape(z[:3 * N], 3, N), z[3 * N:4 * N].T, z[4 * N:].T
+        lam = ca.vertcat(ca.reshape(lg[:3 * N], 3, N), lg[3 * N:4 * N].T, ca.reshape(lg[4 * N:8 * N], 4, N),
+                         ca.reshape(lg[8 * N:], 2, N))
+        Xf = ca.horzcat(p[0:3], X)
+        prevs = ca.horzcat(p[5], U[:, :N - 1])
+        blocks = hess_k.map(N)(Xf[:, :N], X, U, prevs, E, p[3:5], context(p[3:5]), lf, lam)
+        H = ca.sparsity_cast(ca.mtimes(scatter, ca.vec(blocks)), target)
+        return ca.Function("nlp_hess_l", [z, p, lf, lg], [H], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+
+    def _compiled(self, nlp, plugin, opts=None, hess_lag=None) -> str:
         """The NLP's functions (objective, constraints and the derivatives ``plugin`` needs) as C, compiled
         by gcc -O1 into a shared library cached by the SHA-256 of the source (:func:`codegen_cache_dir`):
-        the cold and warm solvers share one library, and an unchanged problem is not compiled again."""
+        the cold and warm solvers share one library, and an unchanged problem is not compiled again.
+        ``hess_lag``: a Hessian of the Lagrangian to compile into the library as its ``nlp_hess_l`` instead
+        of CasADi's (which the solver then does not generate)."""
         import casadi as ca
         import hashlib
         import os
@@ -397,8 +457,9 @@ class NMPC:
         gcc = shutil.which("gcc")
         if gcc is None:
             raise InputError("codegen", True, "needs gcc on PATH to compile the NLP (or codegen = false)")
-        proto = ca.nlpsol("nmpc_proto", plugin, nlp, dict(opts or {}, error_on_fail=False) if plugin != "ipopt"
-                          else {"print_time": False})
+        extra = {"hess_lag": hess_lag} if hess_lag is not None else {}
+        proto = ca.nlpsol("nmpc_proto", plugin, nlp, dict(opts or {}, error_on_fail=False, **extra)
+                          if plugin != "ipopt" else {"print_time": False, **extra})
         cache = codegen_cache_dir()
         with tempfile.TemporaryDirectory() as tmp:
             c_file = os.path.join(tmp, "nmpc_nlp.c")
@@ -406,14 +467,17 @@ class NMPC:
             try:
                 os.chdir(tmp)
                 proto.generate_dependencies("nmpc_nlp.c")
+                if hess_lag is not None:
+                    hess_lag.generate("nmpc_hess.c")
             finally:
                 os.chdir(cwd)
-            text = open(c_file, "rb").read()
+            sources = [c_file] + ([os.path.join(tmp, "nmpc_hess.c")] if hess_lag is not None else [])
+            text = b"".join(open(f, "rb").read() for f in sources)
             key = hashlib.sha256(text + b"gcc -O1 " + plugin.encode()).hexdigest()[:20]
             lib = cache / f"nmpc_{key}.so"
             if not lib.is_file():
                 part = os.path.join(tmp, "nmpc_nlp.so")
-                subprocess.run([gcc, "-O1", "-fPIC", "-shared", c_file, "-o", part, "-lm"], check=True)
+                subprocess.run([gcc, "-O1", "-fPIC", "-shared", *sources, "-o", part, "-lm"], check=True)
                 shutil.move(part, str(lib) + f".{os.getpid()}.part")
                 os.replace(str(lib) + f".{os.getpid()}.part", lib)     # atomic: parallel builds see all or nothing
         self.compiled_library = str(lib)

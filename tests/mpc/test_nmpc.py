@@ -268,6 +268,46 @@ def test_compiled_nlp_equals_the_interpreted_one_and_is_cached(plant, tmp_path, 
     assert len(list(tmp_path.rglob("*.so"))) == 1
 
 
+def test_stage_wise_hessian_equals_casadis(plant):
+    """The SQP's Lagrangian Hessian assembled from the stages' own Hessians (NMPC._stage_hessian, compiled
+    with codegen) equals CasADi's Hessian of the whole Lagrangian, gap penalty included, at random primal and
+    dual points: both are exact second derivatives of the same sum, so they differ by round-off only (the
+    sums in another order: 1e-10 of the largest entry)."""
+    import casadi as ca
+
+    from milltwin.mpc.nmpc import SQP_GAP_PENALTY
+
+    N = 6
+    c = NMPC(plant, NMPCSettings(horizon=N, solver="sqp"))              # interpreted: CasADi's own Hessian
+    theirs = c._solver_cold.get_function("nlp_hess_l")
+    ours = NMPC._stage_hessian(c._stage_fn, N, c._context_fn, SQP_GAP_PENALTY)
+    assert ours.sparsity_out(0).is_symmetric()
+    rng = np.random.default_rng(3)
+    base = np.concatenate([np.tile([0.75, 0.8, 1.0], N), 0.75 * np.ones(N), 0.01 * np.ones(N)])
+    for lam_f in (1.0, 0.3):
+        z = np.clip(base + 0.03 * rng.standard_normal(5 * N), c.lbx, c.ubx)
+        p = np.array([0.76, 0.8, 1.1, 0.2, 70.0, 0.75])
+        lam_g = rng.standard_normal(c.ng)
+        a = ca.DM(theirs(z, p, lam_f, lam_g)).full()
+        b = ca.DM(ours(z, p, lam_f, lam_g)).full()
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(a).max()
+
+
+@pytest.mark.skipif(__import__("shutil").which("gcc") is None, reason="needs gcc")
+def test_compiled_sqp_equals_the_interpreted_one(plant, tmp_path, monkeypatch):
+    # codegen with the stage-wise Hessian in the library: the same SQP iterates as CasADi's own Hessian,
+    # so the same setpoint to the solver's tolerance (1e-8 on a setpoint of order 1)
+    monkeypatch.setenv("MILLTWIN_CACHE", str(tmp_path))
+    wc = plant.critical_speed_rad_s
+    st = {"speed_rad_s": 0.74 * wc, "ore_holdup_kg": plant.charge.holdup_at_filling(0.41), "hardness": 1.05,
+          "liner_state": 0.1, "feed_kg_s": 260 / 3.6}
+    kw = dict(max_time_s=NO_TIME_LIMIT_S, horizon=6, tol=1e-8, solver="sqp", rescue_with_ipopt=False)
+    interp, comp = NMPC(plant, NMPCSettings(**kw)), NMPC(plant, NMPCSettings(codegen=True, **kw))
+    u_i, u_c = interp.make_step(st), comp.make_step(st)
+    assert interp.last_solve.success and comp.last_solve.success
+    assert u_c == pytest.approx(u_i, abs=1e-6 * wc)
+    assert comp.last_solve.iterations == interp.last_solve.iterations
+
 
 def test_real_time_iterations_track_the_converged_sqp(plant):
     """Real-time iteration (one SQP iteration per step from the shifted previous solution, Diehl et al.
