@@ -1272,11 +1272,16 @@ def compute_forces(bodies, contact, liner, pairs, walls, tallies, scratch, mk, l
             torque_drum += td * shell_turns
             n_pw += npw
             # ---------------- particle–mesh walls ----------------
-            td, npw, max_ov, e_el = _mesh_forces(a, b, th, mk, pos, vel, omg, radius, mass, inertia, mat, kind, cls,
-                                                 nh, law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, finnie_k,
-                                                 dt, want_energy, spec, class_spec, spec_par, F, C, max_ov, e_el)
-            torque_drum += td
-            n_pw += npw
+            # ``mk`` None (a case without mesh walls): numba prunes this branch when it compiles, and a first
+            # run does not compile _mesh_forces (16 s). The thread index as int64: the parallel body types it
+            # uint64 and the serial fallback int64, and _mesh_forces was compiled once for each (15 s)
+            if mk is not None:
+                td, npw, max_ov, e_el = _mesh_forces(a, b, np.int64(th), mk, pos, vel, omg, radius, mass, inertia,
+                                                     mat, kind, cls, nh, law, ystar, gstar, kn_lin, kt_lin, gcoef,
+                                                     mu, mu_r, finnie_k, dt, want_energy, spec, class_spec,
+                                                     spec_par, F, C, max_ov, e_el)
+                torque_drum += td
+                n_pw += npw
             # ---------------- finish the tile's own particles ----------------
             for i in range(a, b):
                 if r < n_remote and remote_idx[r] == i:
@@ -1602,7 +1607,8 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size, bod
               angle_hist, r_ann_in, r_ann_out, omega_tol, phi_prev, phi_turned, overlap_limit, state,
               shell_turns):
     """Advance up to ``nsteps`` velocity-Verlet steps (kick-drift-kick). ``mk``: the mesh walls
-    (:data:`dem._mesh_kernels.MeshArrays`; empty arrays when there are none), posed each step.
+    (:data:`dem._mesh_kernels.MeshArrays`), posed each step, or None when there are none (the mesh code is
+    then not compiled).
     ``shell_turns``: 1.0 when the liner polyline turns with the drum (a tumbling mill), 0.0 when it stands
     (the chamber of a vertical mill, whose ``drum`` meshes, the screw, turn at ``omega_drum``); the drive's
     torque then comes from the turning meshes alone.
@@ -1666,7 +1672,8 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size, bod
             n_remote = plan_blocks(nb_start, nb_j, wall_seg, bounds, remote_idx)
             state[S_REBUILDS] += 1
             state[S_PAIRS] = npairs
-        update_poses(mk.motion, mk.angles, omega_drum, dt, mk.pose)
+        if mk is not None:
+            update_poses(mk.motion, mk.angles, omega_drum, dt, mk.pose)
         is_sample = sample_every > 0 and (step0 + s + 1) % sample_every == 0
         # merge the next step's opening kick and drift into this step's force pass, except on sampling
         # steps (the samples need the velocities at the full step) and at the end of the call

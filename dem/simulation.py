@@ -354,7 +354,11 @@ class Simulation:
         self._set_meshes(meshes, float(self.radius.max()))
 
     def _mesh_args(self):
+        """The mesh walls as the kernels take them, or None without any (the kernels then skip, and numba
+        does not compile, the mesh contact code)."""
         ms = self.mesh_set
+        if ms.grid.shape[0] == 0:
+            return None
         return MK.MeshArrays(ms.tri, ms.topo, ms.grid, ms.cell_start, ms.cell_items, ms.mat, ms.motion,
                              self.mesh_pose, self.mesh_angles, self.mesh_slot, self.mesh_hist, self.mesh_wear_t,
                              self.mesh_torque_t, self.mesh_scr_i, self.mesh_scr_f, self.mesh_scr_h, self.mesh_lost)
