@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -169,21 +170,25 @@ def test_engine_loads_when_a_simulation_is_reached():
     assert "dem._kernels" in mods
 
 
-def test_the_wheel_holds_one_top_level_package(tmp_path):
+def test_the_wheel_holds_one_top_level_package_and_its_compiled_kernels(tmp_path):
     """The built wheel (what `pip install .` installs) holds milltwin/ and its metadata only, with the data
-    files the packages read (the tolerance table, the report templates, the native FMU's C interface)."""
+    files the packages read (the tolerance table, the report templates, the native FMU's C interface), and
+    numba's cache of the DEM kernels, compiled while the wheel was built (setup.py, milltwin.dem.warmup):
+    a DEM run from the unpacked wheel, at another path, loads every kernel it needs from that cache and
+    compiles none (numba's cache counts hits and misses per kernel)."""
     import zipfile
 
     import shutil
 
     src = tmp_path / "src"                 # built from a copy: the build leaves build/ and egg-info behind
     src.mkdir()
-    for f in ("pyproject.toml", "README.md"):
+    for f in ("pyproject.toml", "README.md", "setup.py"):
         shutil.copy2(REPO / f, src / f)
     for d in ("milltwin", *LAYERS):
         shutil.copytree(REPO / d, src / d, ignore=shutil.ignore_patterns("__pycache__"))
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "MILLTWIN_NO_KERNEL_BUILD")}
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
-                    str(tmp_path / "dist"), str(src)], check=True, capture_output=True, timeout=600)
+                    str(tmp_path / "dist"), str(src)], check=True, capture_output=True, timeout=3600, env=env)
     (wheel,) = (tmp_path / "dist").glob("milltwin-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names}
@@ -196,3 +201,18 @@ def test_the_wheel_holds_one_top_level_package(tmp_path):
     assert any(n.startswith("milltwin/twin/templates/") and n.endswith(".j2") for n in names)
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "milltwin = milltwin.twin.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
+    cached = [n for n in names if n.startswith("milltwin/dem/__pycache__/")]
+    assert any("_kernels.run_steps-" in n and n.endswith(".nbi") for n in cached), cached
+    assert not [n for n in names if n.endswith(".pyc")]          # numba's cache only
+    site = tmp_path / "site"
+    zipfile.ZipFile(wheel).extractall(site)
+    probe = ("import sys; sys.path.insert(0, sys.argv[1]); from milltwin.dem import warmup; warmup.warm_up(False); "
+             "import milltwin.dem._kernels as K; "
+             "d = [f for n, m in list(sys.modules.items()) if n.startswith('milltwin') for f in vars(m).values() "
+             "if hasattr(f, 'stats') and hasattr(f, 'py_func')]; "
+             "print(K.__file__); print(sum(sum(f.stats.cache_hits.values()) for f in d)); "
+             "print(sum(sum(f.stats.cache_misses.values()) for f in d))")
+    out = subprocess.run([sys.executable, "-c", probe, str(site)], check=True, capture_output=True, text=True,
+                         timeout=600, env=env, cwd=tmp_path).stdout.split()
+    assert out[0].startswith(str(site)), out
+    assert int(out[1]) > 0 and int(out[2]) == 0, out
