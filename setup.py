@@ -2,8 +2,8 @@
 
 ``build_py`` copies the packages into the build folder as usual, then runs ``milltwin.dem.warmup`` from
 there, so that numba's cache of the kernels (``milltwin/dem/__pycache__/*.nbi, *.nbc``) lands in the wheel
-and a first ``milltwin dem run`` after ``pip install .`` does not wait for numba (about 90 s on a 2-core
-machine; benchmarks/first_run.md). The cache is valid where numba finds the same source, numba version
+and a first ``milltwin dem run`` after ``pip install .`` does not wait for numba (about 100 s for a
+polyline case on a 2-core machine, more for one with mesh walls; benchmarks/first_run.md). The cache is valid where numba finds the same source, numba version
 and kind of CPU, as on the machine that installs from source; elsewhere numba compiles on first use, as
 without it. A build that cannot compile (numba missing, a failure) warns and goes on. Editable installs
 and ``MILLTWIN_NO_KERNEL_BUILD=1`` skip it.

@@ -1,15 +1,15 @@
 """Compile the DEM engine's kernels now, into numba's cache, instead of on a user's first run.
 
 ``pip install .`` runs this while it builds the wheel (``setup.py``'s ``build_py``), so the wheel carries
-the compiled kernels of a case without mesh walls (``__pycache__/*.nbi``, ``*.nbc`` beside the kernels'
-sources: numba's cache, valid where the source is byte-identical, the numba version the same and the CPU
-of the same kind). Run by hand (``python -m milltwin.dem.warmup``) it fills the cache of an installed
+the compiled kernels (``__pycache__/*.nbi``, ``*.nbc`` beside the kernels' sources: numba's cache, valid
+where the source is byte-identical, the numba version the same and the CPU of the same kind). Run by hand (``python -m milltwin.dem.warmup``) it fills the cache of an installed
 package whose kernels were compiled elsewhere, or not at all.
 
 What it runs: a 0.2 m drum with six lifters and 375 balls of 12 mm (the test suite's small mill), settled
 for 0.01 s and turned for a few hundredths of a revolution, through :func:`dem.simulation.simulate`, the
-path of ``milltwin dem run``: every kernel that run reaches is compiled with the argument types every case
-without mesh walls gives it. A case with mesh walls compiles its mesh kernels on its first run.
+path of ``milltwin dem run``, twice: as a periodic slice (the kernels as every case without mesh walls
+calls them) and closed by flat end walls (the mesh-wall kernels, as every case with mesh walls calls
+them: end walls, STL liners, the vertical mill's screw). Every kernel those runs reach is compiled.
 """
 from __future__ import annotations
 
@@ -33,14 +33,20 @@ WARMUP_CASE = {
 
 
 def warm_up(progress: bool = True) -> float:
-    """Run the warm-up case (compiling what is not cached yet); returns the wall time [s]."""
+    """Run the warm-up cases (compiling what is not cached yet); returns the wall time [s]."""
+    import copy
+
     from .case import MillCase
     from .simulation import simulate
 
+    closed = copy.deepcopy(WARMUP_CASE)
+    closed["name"] = "warmup_small_mill_closed"
+    closed["mill"]["end_walls"] = "flat"
     t0 = time.perf_counter()
-    if progress:
-        print("milltwin: compiling the DEM kernels (numba; a few minutes once, then cached) ...", flush=True)
-    simulate(MillCase.from_dict(WARMUP_CASE), progress=False)
+    for k, (data, what) in enumerate(((WARMUP_CASE, "periodic slice"), (closed, "mesh walls"))):
+        if progress:
+            print(f"milltwin: compiling the DEM kernels, {k + 1}/2: {what} (numba; minutes, once) ...", flush=True)
+        simulate(MillCase.from_dict(data), progress=False)
     dt = time.perf_counter() - t0
     if progress:
         print(f"milltwin: DEM kernels ready ({dt:.0f} s)", flush=True)
