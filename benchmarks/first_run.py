@@ -10,7 +10,7 @@ waits for. "empty cache": a fresh ``NUMBA_CACHE_DIR`` (every kernel compiled), t
 "numba:compile") and sums them per function: a function's time includes the functions it compiled inside
 it, so the rows overlap.
 
-    python benchmarks/first_run.py [--python VENV/bin/python] [--repeats 2] [--threads 1]
+    python benchmarks/first_run.py [--python VENV/bin/python] [--repeats 2] [--threads 1] [--case CASE.toml]
 """
 from __future__ import annotations
 
@@ -66,13 +66,15 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "first_run.md"))
+    ap.add_argument("--case", default=str(CASE), help="the DEM case to run (default the small mill)")
     a = ap.parse_args(argv)
+    a.case = str(Path(a.case).resolve())          # the runs start in a scratch folder
     load0 = machine.load_average()
     installed, first, warm = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         where = subprocess.run([a.python, "-c", "import milltwin.dem._kernels as K; print(K.__file__)"], cwd=tmp,
                                capture_output=True, text=True, check=True).stdout.strip()
-        cli = [a.python, "-m", "milltwin.twin.cli", "dem", "run", str(CASE), "--quiet"]
+        cli = [a.python, "-m", "milltwin.twin.cli", "dem", "run", a.case, "--quiet"]
         for r in range(a.repeats):
             t, _ = _run(cli + ["--out", f"{tmp}/inst{r}"], None, a.threads, tmp)
             installed.append(t)
@@ -81,17 +83,19 @@ def main(argv=None) -> int:
             first.append(t)
             t, _ = _run(cli + ["--out", f"{tmp}/warm{r}"], cache, a.threads, tmp)
             warm.append(t)
-            print(f"round {r}: as installed {installed[-1]:.1f} s, empty cache {first[-1]:.1f} s, warm {warm[-1]:.1f} s",
-                  flush=True)
-        t, text = _run([a.python, "-c", PROFILE, str(CASE)], Path(tmp) / "profile", a.threads, tmp)
+            print(f"round {r}: as installed {installed[-1]:.1f} s, empty cache {first[-1]:.1f} s, "
+                  f"warm {warm[-1]:.1f} s", flush=True)
+        t, text = _run([a.python, "-c", PROFILE, a.case], Path(tmp) / "profile", a.threads, tmp)
         compile_rows = json.loads(text.strip().splitlines()[-1])
     f, w = statistics.median(first), statistics.median(warm)
-    lines = [f"# First run against warm: the small DEM case ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})", "",
+    case = Path(a.case).resolve()
+    shown = case.relative_to(ROOT) if case.is_relative_to(ROOT) else case.name
+    lines = [f"# First run against warm: `{shown}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})", "",
              f"Machine: {machine.description()}; load average {load0} at the start, {machine.load_average()} at the "
              f"end; numba threads {a.threads}. `python benchmarks/first_run.py --repeats {a.repeats} --threads "
-             f"{a.threads}{' --python ' + a.python if a.python != sys.executable else ''}`: `milltwin dem run "
-             "tests/dem/data/small_mill.toml` in a fresh interpreter, wall time of the whole process; the kernels "
-             f"from `{where}`.", "",
+             f"{a.threads}{' --python ' + a.python if a.python != sys.executable else ''}"
+             f"{' --case ' + str(shown) if case != CASE else ''}`: `milltwin dem run {shown}` in a fresh "
+             f"interpreter, wall time of the whole process; the kernels from `{where}`.", "",
              "| run | median [s] | runs [s] | against warm |", "|---|---:|---|---:|",
              f"| the first run as installed (round 0) | {installed[0]:.1f} | | {installed[0] / w:.2f} x |",
              f"| as installed, every round | {statistics.median(installed):.1f} | "
