@@ -88,14 +88,19 @@ def main(argv=None) -> int:
         t, text = _run([a.python, "-c", PROFILE, a.case], Path(tmp) / "profile", a.threads, tmp)
         compile_rows = json.loads(text.strip().splitlines()[-1])
     f, w = statistics.median(first), statistics.median(warm)
+    # no path of this machine in the report: the interpreter as VENV/bin/python, the kernels by their
+    # package folder
+    where = ("site-packages/" + where.split("site-packages/", 1)[1] + "` (VENV: a fresh venv with `pip install .`)"
+             if "site-packages/" in where else "the checkout`")
+    shown_python = " --python VENV/bin/python" if a.python != sys.executable else ""
     case = Path(a.case).resolve()
     shown = case.relative_to(ROOT) if case.is_relative_to(ROOT) else case.name
     lines = [f"# First run against warm: `{shown}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})", "",
              f"Machine: {machine.description()}; load average {load0} at the start, {machine.load_average()} at the "
              f"end; numba threads {a.threads}. `python benchmarks/first_run.py --repeats {a.repeats} --threads "
-             f"{a.threads}{' --python ' + a.python if a.python != sys.executable else ''}"
+             f"{a.threads}{shown_python}"
              f"{' --case ' + str(shown) if case != CASE else ''}`: `milltwin dem run {shown}` in a fresh "
-             f"interpreter, wall time of the whole process; the kernels from `{where}`.", "",
+             f"interpreter, wall time of the whole process; the kernels from `{where}.", "",
              "| run | median [s] | runs [s] | against warm |", "|---|---:|---|---:|",
              f"| the first run as installed (round 0) | {installed[0]:.1f} | | {installed[0] / w:.2f} x |",
              f"| as installed, every round | {statistics.median(installed):.1f} | "
