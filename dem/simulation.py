@@ -147,6 +147,9 @@ class Simulation:
     diameters_m : (N,)     Particle diameters [m] (with ``positions_m``).
     classes : (N,)         Charge class index of each particle (with ``positions_m``).
     velocities_m_s : (N, 3) Start velocities [m/s] (default zero).
+    angular_velocities_rad_s : (N, 3) Start angular velocities [rad/s] (default zero).
+    drum_angle_rad : float Start angle of the shell [rad] (default 0): with the positions and velocities of
+                           a turning charge (:meth:`turning_state`), the liner where that charge left it.
     time_step : TimeStep   Overrides the case's time step (default ``choose_time_step(case)``).
     gravity_m_s2 : float   Gravity [m/s^2] (default 9.81; 0 for single-contact checks), along -y for a
                            tumbling mill and along -z, the axis, for a vertical mill.
@@ -160,7 +163,8 @@ class Simulation:
 
     def __init__(self, case: MillCase, positions_m=None, diameters_m=None, classes=None,
                  velocities_m_s=None, time_step: TimeStep | None = None, gravity_m_s2: float = GRAVITY_M_S2,
-                 threads: int | None = None, record_loads: bool = False):
+                 threads: int | None = None, record_loads: bool = False, angular_velocities_rad_s=None,
+                 drum_angle_rad: float = 0.0):
         import numba
 
         self.record_loads = bool(record_loads)
@@ -209,7 +213,10 @@ class Simulation:
         self.pos = pos
         self.vel = (np.zeros((n, 3)) if velocities_m_s is None
                     else np.ascontiguousarray(velocities_m_s, np.float64).copy())
-        self.omg = np.zeros((n, 3))
+        self.omg = (np.zeros((n, 3)) if angular_velocities_rad_s is None
+                    else np.ascontiguousarray(angular_velocities_rad_s, np.float64).copy())
+        if self.vel.shape != (n, 3) or self.omg.shape != (n, 3):
+            raise InputError("velocities_m_s", (self.vel.shape, self.omg.shape), f"must be ({n}, 3) like the positions")
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
         self.radius = 0.5 * diam
@@ -276,6 +283,12 @@ class Simulation:
         self.free_flight_min_s = math.sqrt(2.0 * float(diam.min()) / GRAVITY_M_S2)
         self.free_min_steps = max(1, int(math.ceil(self.free_flight_min_s / self.dt)))
         self.state = np.zeros(8)
+        if drum_angle_rad != 0.0:
+            if not math.isfinite(drum_angle_rad):
+                raise InputError("drum_angle_rad", drum_angle_rad, "must be finite")
+            if wall_meshes:
+                raise InputError("drum_angle_rad", drum_angle_rad, "a start angle needs a case without mesh walls")
+            self.state[K.S_ANGLE] = float(drum_angle_rad)
         self.time_s = 0.0
         self.steps_done = 0
         self.angle_hist = np.zeros(ANGLE_BINS)
@@ -485,6 +498,17 @@ class Simulation:
     @property
     def drum_angle_rad(self) -> float:
         return float(self.state[K.S_ANGLE])
+
+    def turning_state(self, omega_drum_rad_s: float) -> dict:
+        """The charge as it is now, to start another simulation from (``Simulation(case, **state)``):
+        positions [m], velocities [m/s], angular velocities [rad/s], diameters [m], classes and the shell's
+        angle [rad]; ``omega_drum_rad_s`` [rad/s], the speed it turns at, is kept beside them. Copies, in
+        the order the particles were given."""
+        self._restore_order()
+        return {"positions_m": self.pos.copy(), "velocities_m_s": self.vel.copy(),
+                "angular_velocities_rad_s": self.omg.copy(), "diameters_m": 2.0 * self.radius,
+                "classes": self.classes.copy(), "drum_angle_rad": self.drum_angle_rad,
+                "omega_drum_rad_s": float(omega_drum_rad_s)}
 
     def run(self, n_steps: int, omega_drum_rad_s: float, sample_every: int = 0, progress=None):
         """Advance ``n_steps`` steps with the drum turning at ``omega_drum_rad_s`` [rad/s].

@@ -51,6 +51,9 @@ def _build(args) -> int:
     sweep.make_campaign(progress=not args.quiet)   # the liner states, when the campaign is still to be made
     spec = sweep.spec()
     if args.refine is None:
+        if spec.holdout:        # grid and hold-out points in one pool: no worker idles between the two
+            run_points(spec, spec.grid_points() + list(spec.holdout), Checkpoint(ck_dir, spec.hash()),
+                       workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
         table = run_sweep(spec, ck_dir, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
         history = None
     else:

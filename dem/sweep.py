@@ -165,6 +165,33 @@ def mill_meta(case: MillCase, profile: LinerProfile | None = None, backing_radiu
             "lifter_height_new_m": case.lifters.height_m if case.lifters else 0.0}
 
 
+WARM_SPIN_UP_REVOLUTIONS = 0.3    # default of [warm_start]: revolutions from a neighbour's charge to the first
+WARM_RAMP_REVOLUTIONS = 0.1       # block, the first of them changing the speed linearly (benchmarks/surrogate_cost.md)
+
+
+def check_run_length(base: MillCase, blocks: int, max_blocks, targets: dict) -> None:
+    """``[measure]``'s targets: outputs of the sweep, with ``max_blocks`` >= ``blocks`` to reach them."""
+    names = expected_outputs(base)
+    for k, v in targets.items():
+        if k not in names:
+            raise InputError(f"measure.target_relative_se.{k}", v, f"is not an output of this sweep ({', '.join(names)})")
+    if targets and max_blocks is None:
+        raise InputError("measure.max_blocks", None, "is required with measure.target_relative_se (the most blocks a point may take)")
+    if max_blocks is not None and max_blocks < blocks:
+        raise InputError("measure.max_blocks", max_blocks, f"must be >= measure.blocks ({blocks})")
+
+
+def check_warm_start(warm: dict, base: MillCase, engine: dict) -> None:
+    """``[warm_start]`` needs this engine and a liner without mesh walls (whose poses a start state lacks)."""
+    if engine.get("name", "builtin") != "builtin":
+        raise InputError("warm_start", engine.get("name"), 'needs [engine] name = "builtin" (LIGGGHTS starts every point from rest)')
+    if base.wall_meshes():
+        raise InputError("warm_start", base.name, "needs a case without mesh walls")
+    if warm["ramp_revolutions"] > warm["spin_up_revolutions"]:
+        raise InputError("warm_start.ramp_revolutions", warm["ramp_revolutions"],
+                         f"must be <= warm_start.spin_up_revolutions ({warm['spin_up_revolutions']})")
+
+
 @dataclass
 class SweepSpec:
     """A sweep: base case, grid, liner profiles per liner state, per-point numerics and measurement.
@@ -195,6 +222,9 @@ class SweepSpec:
     charge_meta: dict = field(default_factory=dict)
     campaign_stress: list = field(default_factory=list)   # the campaign's peak stress by state (not hashed)
     engine: dict = field(default_factory=lambda: dict(BUILTIN_ENGINE))   # which code runs the points
+    warm_start: dict | None = None       # {"spin_up_revolutions", "ramp_revolutions"}: see plan_warm_starts
+    target_relative_se: dict = field(default_factory=dict)   # output -> block SE / |mean| that ends a point
+    max_blocks: int | None = None        # most blocks a point measures for its targets (None: ``blocks``)
 
     def __post_init__(self):
         if tuple(self.axes) != STANDARD_AXES:
@@ -230,6 +260,9 @@ class SweepSpec:
             if self._profile_key(p[2]) is None:
                 raise InputError("holdout.points", list(p), f"liner state has no profile (campaign states: {sorted(self.profiles)})")
             _check_holdout_in_axes(p, self.axes)
+        check_run_length(self.base_case, self.blocks, self.max_blocks, self.target_relative_se)
+        if self.warm_start is not None:
+            check_warm_start(self.warm_start, self.base_case, self.engine)
 
     def _profile_key(self, w):
         """The campaign state nearest to w, if within 0.02 (campaign steps fall short of their target
@@ -271,11 +304,19 @@ class SweepSpec:
     def grid_points(self) -> list[tuple]:
         return grid_points(self.axes)
 
+    @property
+    def most_blocks(self) -> int:
+        """The most blocks a point may measure: ``max_blocks`` with targets, else ``blocks``."""
+        return self.max_blocks if self.target_relative_se and self.max_blocks else self.blocks
+
     def hash(self) -> str:
         d = {"name": self.name, "base": self.base_case.hash(), "slice": self.slice_length_m,
              "numerics": self.numerics, "blocks": self.blocks, "block_rev": self.block_revolutions,
              **({"coarse_grain_ratio": self.coarse_grain_ratio} if self.coarse_grain_ratio != 1.0 else {}),
              **({"engine": self.engine["name"]} if self.engine["name"] != "builtin" else {}),
+             **({"warm_start": self.warm_start} if self.warm_start is not None else {}),
+             **({"target_relative_se": self.target_relative_se, "max_blocks": self.max_blocks}
+                if self.target_relative_se else {}),
              "profiles": {str(k): np.round(p.nodes_m, 12).tolist() for k, p in sorted(self.profiles.items())}}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -307,7 +348,7 @@ class SweepSpec:
                 case = self.point_case(*p).check()
                 step = choose_time_step(case)
                 n_block = self.block_revolutions * 2 * math.pi / case.speed_rad_s / step.dt_s
-                plan_run(case, extra_measure_steps=int((self.blocks - 1) * n_block), time_step=step)
+                plan_run(case, extra_measure_steps=int((self.most_blocks - 1) * n_block), time_step=step)
             except InputError as exc:
                 where = field or ("holdout.points" if tuple(p) in self.holdout else "axes")
                 raise InputError(exc.field, exc.value,
@@ -339,6 +380,9 @@ class SweepFile:
     coarse_grain_ratio: float
     charge_meta: dict = field(default_factory=dict)
     engine: dict = field(default_factory=lambda: dict(BUILTIN_ENGINE))
+    warm_start: dict | None = None
+    target_relative_se: dict = field(default_factory=dict)
+    max_blocks: int | None = None
 
     @property
     def campaign_needed(self) -> bool:
@@ -363,7 +407,8 @@ class SweepFile:
         spec = SweepSpec(self.name, self.base, axes, self.profiles, self.slice_length_m, self.numerics, self.blocks,
                          self.block_revolutions, self.holdout, self.method, self.backing_radius_m, str(self.path),
                          self.coarse_grain_ratio, dict(self.charge_meta), read_campaign_stress(self.campaign_dir),
-                         dict(self.engine))
+                         dict(self.engine), self.warm_start and dict(self.warm_start), dict(self.target_relative_se),
+                         self.max_blocks)
         spec.check_points()
         return spec
 
@@ -426,7 +471,22 @@ class SweepFile:
         blocks = mt.get("blocks", "int", 4, check=lambda v: 2 <= v <= 1000, allowed="must be an integer in [2, 1000]")
         block_rev = mt.get("block_revolutions", "float", 0.5, check=lambda v: 0 < v <= 100,
                            allowed="must be in (0, 100] revolutions")
+        max_blocks = mt.get("max_blocks", "int", None, check=lambda v: 2 <= v <= 1000,
+                            allowed="must be an integer in [2, 1000]")
+        tt = mt.sub("target_relative_se", {})
+        targets = {k: tt.get(k, "float", check=lambda v: 0 < v < 1, allowed="a relative standard error in (0, 1)")
+                   for k in list(tt.data)}
+        tt.finish()
         mt.finish()
+        check_run_length(base, blocks, max_blocks, targets)
+        wt = top.sub("warm_start", None)
+        warm = None
+        if wt is not None:
+            warm = {"spin_up_revolutions": wt.get("spin_up_revolutions", "float", WARM_SPIN_UP_REVOLUTIONS,
+                                                  check=lambda v: 0 < v <= 100, allowed="must be in (0, 100] revolutions"),
+                    "ramp_revolutions": wt.get("ramp_revolutions", "float", WARM_RAMP_REVOLUTIONS,
+                                               check=lambda v: 0 <= v <= 100, allowed="must be in [0, 100] revolutions")}
+            wt.finish()
         ht = top.sub("holdout", {})
         holdout = ht.get("points", "list", [], allowed="list of [s, J, w]")
         for p in holdout:
@@ -436,6 +496,8 @@ class SweepFile:
         holdout = [tuple(map(float, p)) for p in holdout]
         ht.finish()
         engine = parse_engine(top.sub("engine", {}), base)
+        if warm is not None:
+            check_warm_start(warm, base, engine)
         ct = top.sub("charge", {})
         charge_meta = {}
         q = ct.get("ore_in_bed_voids_kg_m3", "float", None, check=lambda v: 0 <= v <= 1e4,
@@ -454,13 +516,14 @@ class SweepFile:
         provisional = SweepSpec(name, base, {"speed_fraction_critical": axes["speed_fraction_critical"],
                                              "filling_fraction": axes["filling_fraction"], "liner_state": [0.0, 1e-3]},
                                 {0.0: base.profile, 1e-3: base.profile}, slice_len, numerics, blocks, block_rev,
-                                [(p[0], p[1], 0.0) for p in holdout], method, backing, str(path), cg)
+                                [(p[0], p[1], 0.0) for p in holdout], method, backing, str(path), cg,
+                                target_relative_se=targets, max_blocks=max_blocks)
         provisional.check_points()
         if profiles is None and campaign_plan["speed_fraction_critical"] is not None:
             provisional.check_points([(campaign_plan["speed_fraction_critical"], campaign_plan["filling_fraction"], 0.0)],
                                      field="liner.campaign_speed_fraction_critical")
         return cls(path, name, base, axes, profiles, camp_dir, campaign_plan, slice_len, numerics, blocks,
-                   block_rev, holdout, method, backing, cg, charge_meta, engine)
+                   block_rev, holdout, method, backing, cg, charge_meta, engine, warm, targets, max_blocks)
 
 
 def run_campaign(name, base: MillCase, out_dir, plan: dict, slice_length_m, numerics: dict, measure_revolutions,
@@ -585,27 +648,134 @@ def evaluate_point_liggghts(spec: SweepSpec, point: tuple) -> dict:
             "wall_s": time.perf_counter() - t0, "values": values, "errors": errors, "engine": "liggghts"}
 
 
-def evaluate_point(spec: SweepSpec, point: tuple) -> dict:
+def evaluate_point(spec: SweepSpec, point: tuple, start: dict | None = None) -> dict:
     """Run the DEM at one point: settle, spin up, then ``blocks`` measured blocks (one thread), or hand the
     point to LIGGGHTS (``[engine] name = "liggghts"``, :func:`evaluate_point_liggghts`).
-    Returns {"point", "case_hash", "n_particles", "dt_s", "wall_s", "values", "errors", "engine"}."""
+
+    ``start``: a neighbour's turning charge (:meth:`dem.simulation.Simulation.turning_state`, with its point
+    as ``from_point``), for a sweep with ``[warm_start]``: the point starts from it (:func:`warm_start_state`)
+    instead of from rest. With ``target_relative_se`` the point measures more blocks, up to ``max_blocks``,
+    until every target output's block standard error over its mean is within its target.
+    Returns {"point", "case_hash", "n_particles", "dt_s", "wall_s", "values", "errors", "engine", "blocks",
+    "warm_start_from"}, and with ``[warm_start]`` also "final_state" (kept beside the checkpoint, not in it)."""
     if spec.engine.get("name", "builtin") == "liggghts":
         return evaluate_point_liggghts(spec, point)
     from .simulation import Simulation, measure, simulate
 
     t0 = time.perf_counter()
     case = spec.point_case(*point)
-    sim = Simulation(case, threads=1)
-    n_block = max(1, int(round(spec.block_revolutions * 2 * math.pi / case.speed_rad_s / sim.dt)))
-    blocks = [outputs_of(simulate(case, simulation=sim), case)]
-    for _ in range(spec.blocks - 1):
+    kept = warm_start_state(case, start) if start is not None else None
+    if kept is not None:
+        sim = Simulation(case, threads=1, **kept)
+        n_block = max(1, int(round(spec.block_revolutions * 2 * math.pi / case.speed_rad_s / sim.dt)))
+        warm_spin_up(sim, case, spec.warm_start or {}, start["omega_drum_rad_s"])
+        blocks = [outputs_of(measure(sim, n_block), case)]
+    else:
+        sim = Simulation(case, threads=1)
+        n_block = max(1, int(round(spec.block_revolutions * 2 * math.pi / case.speed_rad_s / sim.dt)))
+        blocks = [outputs_of(simulate(case, simulation=sim), case)]
+
+    def stats():
+        arr = {k: np.array([b[k] for b in blocks], float) for k in blocks[0]}
+        return ({k: float(np.mean(v)) for k, v in arr.items()},
+                {k: float(np.std(v, ddof=1) / math.sqrt(len(v))) for k, v in arr.items()})
+
+    while True:
+        if len(blocks) >= spec.blocks:
+            values, errors = stats()
+            met = all(k in values and errors[k] <= t * abs(values[k]) for k, t in spec.target_relative_se.items())
+            if met or len(blocks) >= spec.most_blocks:
+                break
         blocks.append(outputs_of(measure(sim, n_block), case))
-    names = blocks[0].keys()
-    arr = {k: np.array([b[k] for b in blocks], float) for k in names}
-    values = {k: float(np.mean(v)) for k, v in arr.items()}
-    errors = {k: float(np.std(v, ddof=1) / math.sqrt(len(v))) for k, v in arr.items()}
-    return {"point": list(point), "case_hash": case.hash(), "n_particles": sim.n, "dt_s": sim.dt,
-            "wall_s": time.perf_counter() - t0, "values": values, "errors": errors, "engine": "builtin"}
+    rec = {"point": list(point), "case_hash": case.hash(), "n_particles": sim.n, "dt_s": sim.dt,
+           "wall_s": time.perf_counter() - t0, "values": values, "errors": errors, "engine": "builtin",
+           "blocks": len(blocks), "warm_start_from": None if kept is None else list(start["from_point"])}
+    if spec.warm_start is not None:
+        rec["final_state"] = sim.turning_state(case.speed_rad_s)
+    return rec
+
+
+def warm_start_state(case: MillCase, start: dict) -> dict | None:
+    """A neighbour's turning charge made this case's (keyword arguments of :class:`dem.Simulation`): of
+    each charge class, the case's count of particles farthest from the axis are kept, so that a lower
+    filling thins the charge from its free surface inwards; the shell keeps the neighbour's angle. None
+    when the neighbour has fewer particles of a class, or particles outside the class's sizes (the point
+    then starts from rest)."""
+    cls = np.asarray(start["classes"])
+    pos = np.asarray(start["positions_m"], float)
+    diam = np.asarray(start["diameters_m"], float)
+    if cls.size == 0 or cls.min() < 0 or cls.max() >= len(case.charge):
+        return None
+    r = np.hypot(pos[:, 0], pos[:, 1])
+    keep = np.zeros(len(cls), bool)
+    for k, c in enumerate(case.charge):
+        idx = np.flatnonzero(cls == k)
+        if c.count > len(idx):
+            return None
+        d = diam[idx]
+        if np.any(d < c.diameter_min_m * (1 - 1e-6)) or np.any(d > c.diameter_max_m * (1 + 1e-6)):
+            return None
+        keep[idx[np.argsort(-r[idx], kind="stable")[:c.count]]] = True
+    return {"positions_m": pos[keep], "velocities_m_s": np.asarray(start["velocities_m_s"], float)[keep],
+            "angular_velocities_rad_s": np.asarray(start["angular_velocities_rad_s"], float)[keep],
+            "diameters_m": diam[keep], "classes": cls[keep].astype(np.int32),
+            "drum_angle_rad": float(start["drum_angle_rad"])}
+
+
+def warm_spin_up(sim, case: MillCase, warm: dict, omega_from_rad_s: float) -> None:
+    """From a neighbour's speed ``omega_from_rad_s`` to this case's: the speed changes linearly in 20 stages
+    over ``ramp_revolutions`` and holds for the rest of ``spin_up_revolutions`` (revolutions of this case)."""
+    w = case.speed_rad_s
+    period = 2.0 * math.pi / w
+    n_spin = int(round(warm.get("spin_up_revolutions", WARM_SPIN_UP_REVOLUTIONS) * period / sim.dt))
+    n_ramp = min(n_spin, int(round(warm.get("ramp_revolutions", WARM_RAMP_REVOLUTIONS) * period / sim.dt)))
+    if n_ramp > 0:
+        stages = np.round(np.linspace(0, n_ramp, 21)).astype(int)
+        for k in range(20):
+            sim.run(stages[k + 1] - stages[k], omega_from_rad_s + (w - omega_from_rad_s) * (k + 0.5) / 20)
+    sim.run(n_spin - n_ramp, w)
+
+
+def plan_warm_starts(spec: SweepSpec, points) -> dict:
+    """Which finished neighbour each point starts from (None: from rest), fixed by the grid alone, so that a
+    resumed sweep, or one on another number of workers, starts every point from the same charge.
+
+    A neighbour may have no lower filling (its charge is thinned, never filled up) and no more worn liner
+    (a worn liner only recedes, so a charge that fitted the less worn one fits). The two ends of the speed
+    axis at the highest filling on the newest liner start from rest; every other grid node starts from the
+    nearest node before it in the order (filling down, liner state up, speed up), with distances in units
+    of each axis's span. Points off the grid (hold-out points, refinement lines) start from the nearest
+    grid node and are never a start themselves."""
+    axes = spec.axes
+    span = {k: float(x[-1] - x[0]) or 1.0 for k, x in axes.items()}
+    s_ax, J_ax, w_ax = (np.asarray(x, float) for x in axes.values())
+    grid = [tuple(map(float, p)) for p in spec.grid_points()]
+    roots = [p for p in grid if p[1] == J_ax[-1] and p[2] == w_ax[0] and p[0] in (s_ax[0], s_ax[-1])]
+    rest = sorted((p for p in grid if p not in roots), key=lambda p: (-p[1], p[2], p[0]))
+    order = roots + rest
+
+    def dist(p, q):
+        return sum(abs(a - b) / span[k] for a, b, k in zip(p, q, axes))
+
+    def allowed(p, q):
+        return q != p and q[1] >= p[1] - 1e-12 and q[2] <= p[2] + 1e-12
+
+    plan = {p: None for p in roots}
+    for i, p in enumerate(rest, start=len(roots)):
+        cands = [q for q in order[:i] if allowed(p, q)]
+        plan[p] = min(cands, key=lambda q: (dist(p, q), order.index(q)))
+    for p in points:
+        p = tuple(map(float, p))
+        if p not in plan:
+            cands = [q for q in order if allowed(p, q)]
+            plan[p] = min(cands, key=lambda q: (dist(p, q), order.index(q))) if cands else None
+    return plan
+
+
+def point_cost(spec: SweepSpec, point) -> float:
+    """Relative cost of a point for the scheduler: particles (in proportion to the filling) times steps per
+    revolution (in inverse proportion to the speed)."""
+    return float(point[1]) / max(float(point[0]), 1e-6)
 
 
 # ---------------------------------------------------------------------------------------- checkpoints
@@ -650,7 +820,33 @@ class Checkpoint:
         return rec
 
     def put(self, point, record) -> None:
+        """Write a finished point; its ``final_state`` (a warm start's turning charge), if any, goes to
+        a file of its own beside it, written first."""
+        state = record.get("final_state")
+        if state is not None:
+            record = {k: v for k, v in record.items() if k != "final_state"}
+            path = self.state_path(point)
+            tmp = path.with_name(path.name + f".tmp{os.getpid()}.npz")
+            np.savez(tmp, **{k: np.asarray(v) for k, v in state.items()})
+            os.replace(tmp, path)
         _atomic_write(self.path(point), json.dumps(record))
+
+    def state_path(self, point) -> Path:
+        return self.dir / "points" / f"{self.key(point)}.state.npz"
+
+    def state(self, point) -> dict | None:
+        """The turning charge a finished point ended with (None: not kept, e.g. a sweep without warm starts)."""
+        p = self.state_path(point)
+        if not p.exists():
+            return None
+        try:
+            with np.load(p) as z:
+                d = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise InputError("--checkpoint", str(p), f"is not a saved charge ({type(exc).__name__}); delete it") from None
+        for k in ("drum_angle_rad", "omega_drum_rad_s"):
+            d[k] = float(d[k])
+        return d
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -707,9 +903,9 @@ def _worker_main(parent_pid: int, tasks, results) -> None:
         item = tasks.get()
         if item is None:
             return
-        spec, point, evaluator = item
+        spec, point, evaluator, start = item
         try:
-            results.put((point, evaluator(spec, point), None))
+            results.put((point, call_evaluator(evaluator, spec, point, start), None))
         except Exception as exc:             # sent to the parent, which stops the sweep with it
             results.put((point, None, exc))
 
@@ -718,10 +914,17 @@ class SweepInterrupted(KeyboardInterrupt):
     """Ctrl-C during a sweep: the message says how many points were kept and how to go on."""
 
 
-def _run_local_pool(spec, todo, workers, evaluator, finish, grace_s=INTERRUPT_GRACE_S):
+def call_evaluator(evaluator, spec, point, start):
+    """``evaluator(spec, point)``, or with a warm start ``evaluator(spec, point, start)``."""
+    return evaluator(spec, point) if start is None else evaluator(spec, point, start)
+
+
+def _run_local_pool(spec, todo, workers, evaluator, finish, grace_s=INTERRUPT_GRACE_S, order=None):
     """Evaluate ``todo`` on ``workers`` spawned processes, handing out one point per idle worker, so
     that a Ctrl-C stops the sweep at once: no new point starts, points in flight that finish within
-    ``grace_s`` are kept, the rest are stopped. Worker errors stop the sweep with the worker's error."""
+    ``grace_s`` are kept, the rest are stopped. Worker errors stop the sweep with the worker's error.
+    ``order``: a :class:`_Order` (which points are ready, which first, and their starts); default all
+    ready, in the given order, from rest."""
     import multiprocessing as mp
     import queue
     import signal
@@ -742,9 +945,13 @@ def _run_local_pool(spec, todo, workers, evaluator, finish, grace_s=INTERRUPT_GR
 
     def hand_out():
         while queue_ and len(in_flight) < n:
-            p = queue_.pop(0)
+            p = queue_.pop(0) if order is None else order.take(queue_)
+            if p is None:
+                break                       # the rest wait for their starts
             in_flight.add(p)
-            tasks.put((spec, p, evaluator))
+            tasks.put((spec, p, evaluator, None if order is None else order.start_of(p)))
+        if queue_ and not in_flight:
+            raise RuntimeError(f"no sweep point can start: {len(queue_)} wait for starts that are not planned")
 
     def collect(timeout):
         point, rec, err = results.get(timeout=timeout)
@@ -850,24 +1057,86 @@ def _probe_scheduler(address: str, timeout_s: float) -> None:
 
 
 
+class _Order:
+    """The order of a sweep's points: a point is ready when the neighbour it starts from has finished
+    (:func:`plan_warm_starts`; all are ready without warm starts), and of the ready points the one with the
+    longest chain of work still behind it goes first (critical path; costs of :func:`point_cost`), so that
+    no worker waits at the end for a long chain started late."""
+
+    def __init__(self, spec, todo, plan, done, checkpoint):
+        self.plan, self.done, self.checkpoint = plan, done, checkpoint
+        self.states = {}
+        children = {p: [] for p in todo}
+        for p in todo:
+            q = plan.get(p)
+            if q in children:
+                children[q].append(p)
+        self.priority = {}
+
+        def chain(p):
+            if p not in self.priority:
+                self.priority[p] = point_cost(spec, p) + max((chain(c) for c in children[p]), default=0.0)
+            return self.priority[p]
+
+        for p in todo:
+            chain(p)
+
+    def ready(self, p) -> bool:
+        q = self.plan.get(p)
+        return q is None or self.done.get(q) is not None
+
+    def take(self, queue_: list):
+        """Remove and return the first ready point of ``queue_`` (None: none is ready)."""
+        ready = [p for p in queue_ if self.ready(p)]
+        if not ready:
+            return None
+        p = max(ready, key=lambda p: (self.priority[p], -queue_.index(p)))
+        queue_.remove(p)
+        return p
+
+    def start_of(self, p):
+        """The charge ``p`` starts from (its neighbour's final state, with ``from_point``), or None."""
+        q = self.plan.get(p)
+        if q is None:
+            return None
+        st = self.states.get(q)
+        if st is None:
+            st = self.checkpoint.state(q)
+        return None if st is None else {**st, "from_point": q}
+
+
 def run_points(spec: SweepSpec, points, checkpoint: Checkpoint, *, workers: int = 1, scheduler: str | None = None,
                evaluator=evaluate_point, progress: bool = False) -> dict:
     """Evaluate every point not yet in the checkpoint; returns point -> record for all points.
 
     Each finished point is checkpointed at once. Ctrl-C raises :class:`SweepInterrupted` within a few
     seconds (local workers: :func:`_run_local_pool`), keeping every finished point; workers exit when
-    the sweep's process dies."""
+    the sweep's process dies. With ``[warm_start]`` a point waits for the neighbour it starts from
+    (:func:`plan_warm_starts`; a neighbour not among ``points`` runs too), and the ready point with the
+    most work behind it runs first (:class:`_Order`)."""
     points = [tuple(float(v) for v in p) for p in points]
-    done = {p: checkpoint.get(p) for p in points}
-    todo = [p for p in points if done[p] is None]
+    plan = plan_warm_starts(spec, points) if spec.warm_start is not None else {}
+    want = list(points)
+    for p in points:
+        q = plan.get(p)
+        while q is not None and q not in want:
+            want.append(q)
+            q = plan.get(q)
+    done = {p: checkpoint.get(p) for p in want}
+    todo = [p for p in want if done[p] is None]
+    order = _Order(spec, todo, plan, done, checkpoint)
     bar = None
     if progress and todo:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(points), initial=len(points) - len(todo), unit="point", desc=spec.name)
+        bar = tqdm(total=len(want), initial=len(want) - len(todo), unit="point", desc=spec.name)
 
     def finish(p, rec):
+        state = rec.get("final_state")
         checkpoint.put(p, rec)
+        if state is not None:
+            order.states[p] = state
+            rec = {k: v for k, v in rec.items() if k != "final_state"}
         done[p] = rec
         if bar is not None:
             bar.update(1)
@@ -879,18 +1148,29 @@ def run_points(spec: SweepSpec, points, checkpoint: Checkpoint, *, workers: int 
             from distributed import as_completed
 
             with connect_scheduler(scheduler) as client:
-                futures = [client.submit(evaluator, spec, p, pure=False) for p in todo]
-                index = {f.key: p for f, p in zip(futures, todo)}
-                for fut in as_completed(futures):
+                pending = list(todo)
+                index = {}
+                running = as_completed()
+
+                def submit_ready():
+                    while (p := order.take(pending)) is not None:
+                        fut = client.submit(call_evaluator, evaluator, spec, p, order.start_of(p), pure=False)
+                        index[fut.key] = p
+                        running.add(fut)
+
+                submit_ready()
+                for fut in running:
                     finish(index[fut.key], fut.result())
+                    submit_ready()
         elif workers <= 1:
-            for p in todo:
-                finish(p, evaluator(spec, p))
+            pending = list(todo)
+            while (p := order.take(pending)) is not None:
+                finish(p, call_evaluator(evaluator, spec, p, order.start_of(p)))
         else:
-            _run_local_pool(spec, todo, workers, evaluator, finish)
+            _run_local_pool(spec, todo, workers, evaluator, finish, order=order)
     except KeyboardInterrupt:
         kept = sum(v is not None for v in done.values())
-        raise SweepInterrupted(f"{kept} of {len(points)} points are kept in {checkpoint.dir}; "
+        raise SweepInterrupted(f"{kept} of {len(want)} points are kept in {checkpoint.dir}; "
                                "run the same command again to finish the rest") from None
     finally:
         if bar is not None:
