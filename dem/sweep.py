@@ -165,8 +165,11 @@ def mill_meta(case: MillCase, profile: LinerProfile | None = None, backing_radiu
             "lifter_height_new_m": case.lifters.height_m if case.lifters else 0.0}
 
 
-WARM_SPIN_UP_REVOLUTIONS = 0.3    # default of [warm_start]: revolutions from a neighbour's charge to the first
-WARM_RAMP_REVOLUTIONS = 0.1       # block, the first of them changing the speed linearly (benchmarks/surrogate_cost.md)
+# defaults of [warm_start] (benchmarks/surrogate_cost.md, the MSHTS mill): revolutions from a neighbour's charge
+# to the first block, the first of them changing the speed linearly; longer from a charge thinned to a lower filling
+WARM_SPIN_UP_REVOLUTIONS = 0.2
+WARM_RAMP_REVOLUTIONS = 0.1
+WARM_THINNED_SPIN_UP_REVOLUTIONS = 0.5
 
 
 def check_run_length(base: MillCase, blocks: int, max_blocks, targets: dict) -> None:
@@ -187,9 +190,9 @@ def check_warm_start(warm: dict, base: MillCase, engine: dict) -> None:
         raise InputError("warm_start", engine.get("name"), 'needs [engine] name = "builtin" (LIGGGHTS starts every point from rest)')
     if base.wall_meshes():
         raise InputError("warm_start", base.name, "needs a case without mesh walls")
-    if warm["ramp_revolutions"] > warm["spin_up_revolutions"]:
-        raise InputError("warm_start.ramp_revolutions", warm["ramp_revolutions"],
-                         f"must be <= warm_start.spin_up_revolutions ({warm['spin_up_revolutions']})")
+    for k in ("spin_up_revolutions", "thinned_spin_up_revolutions"):
+        if k in warm and warm["ramp_revolutions"] > warm[k]:
+            raise InputError("warm_start.ramp_revolutions", warm["ramp_revolutions"], f"must be <= warm_start.{k} ({warm[k]})")
 
 
 @dataclass
@@ -222,7 +225,7 @@ class SweepSpec:
     charge_meta: dict = field(default_factory=dict)
     campaign_stress: list = field(default_factory=list)   # the campaign's peak stress by state (not hashed)
     engine: dict = field(default_factory=lambda: dict(BUILTIN_ENGINE))   # which code runs the points
-    warm_start: dict | None = None       # {"spin_up_revolutions", "ramp_revolutions"}: see plan_warm_starts
+    warm_start: dict | None = None       # {"spin_up_revolutions", "ramp_revolutions", "thinned_spin_up_revolutions"}
     target_relative_se: dict = field(default_factory=dict)   # output -> block SE / |mean| that ends a point
     max_blocks: int | None = None        # most blocks a point measures for its targets (None: ``blocks``)
 
@@ -485,7 +488,10 @@ class SweepFile:
             warm = {"spin_up_revolutions": wt.get("spin_up_revolutions", "float", WARM_SPIN_UP_REVOLUTIONS,
                                                   check=lambda v: 0 < v <= 100, allowed="must be in (0, 100] revolutions"),
                     "ramp_revolutions": wt.get("ramp_revolutions", "float", WARM_RAMP_REVOLUTIONS,
-                                               check=lambda v: 0 <= v <= 100, allowed="must be in [0, 100] revolutions")}
+                                               check=lambda v: 0 <= v <= 100, allowed="must be in [0, 100] revolutions"),
+                    "thinned_spin_up_revolutions": wt.get("thinned_spin_up_revolutions", "float",
+                                                          WARM_THINNED_SPIN_UP_REVOLUTIONS, check=lambda v: 0 < v <= 100,
+                                                          allowed="must be in (0, 100] revolutions")}
             wt.finish()
         ht = top.sub("holdout", {})
         holdout = ht.get("points", "list", [], allowed="list of [s, J, w]")
@@ -668,7 +674,8 @@ def evaluate_point(spec: SweepSpec, point: tuple, start: dict | None = None) -> 
     if kept is not None:
         sim = Simulation(case, threads=1, **kept)
         n_block = max(1, int(round(spec.block_revolutions * 2 * math.pi / case.speed_rad_s / sim.dt)))
-        warm_spin_up(sim, case, spec.warm_start or {}, start["omega_drum_rad_s"])
+        thinned = len(kept["classes"]) < len(start["classes"])
+        warm_spin_up(sim, case, spec.warm_start or {}, start["omega_drum_rad_s"], thinned)
         blocks = [outputs_of(measure(sim, n_block), case)]
     else:
         sim = Simulation(case, threads=1)
@@ -697,16 +704,24 @@ def evaluate_point(spec: SweepSpec, point: tuple, start: dict | None = None) -> 
 
 def warm_start_state(case: MillCase, start: dict) -> dict | None:
     """A neighbour's turning charge made this case's (keyword arguments of :class:`dem.Simulation`): of
-    each charge class, the case's count of particles farthest from the axis are kept, so that a lower
-    filling thins the charge from its free surface inwards; the shell keeps the neighbour's angle. None
-    when the neighbour has fewer particles of a class, or particles outside the class's sizes (the point
-    then starts from rest)."""
+    each charge class the case's count of particles is kept, the deepest in the charge, depth measured
+    from the axis along the direction of the charge's centre (the mean position across the axis), so
+    that a lower filling takes off a layer parallel to the charge's free surface and what flies above
+    it; the shell keeps the neighbour's angle. None when the neighbour has fewer particles of a class, or
+    particles outside the class's sizes (the point then starts from rest).
+
+    A layer parallel to the surface, not the particles nearest the axis: those lie at the middle of the
+    surface, and taking them leaves a crater that the charge fills by avalanching, which the MSHTS mill
+    took half a revolution to forget (benchmarks/surrogate_cost.md)."""
     cls = np.asarray(start["classes"])
     pos = np.asarray(start["positions_m"], float)
     diam = np.asarray(start["diameters_m"], float)
     if cls.size == 0 or cls.min() < 0 or cls.max() >= len(case.charge):
         return None
-    r = np.hypot(pos[:, 0], pos[:, 1])
+    centre = pos[:, :2].mean(axis=0)
+    norm = float(np.hypot(*centre))
+    u = centre / norm if norm > 0 else np.array([0.0, -1.0])        # a charge centred on the axis: gravity's
+    r = pos[:, 0] * u[0] + pos[:, 1] * u[1]
     keep = np.zeros(len(cls), bool)
     for k, c in enumerate(case.charge):
         idx = np.flatnonzero(cls == k)
@@ -722,18 +737,27 @@ def warm_start_state(case: MillCase, start: dict) -> dict | None:
             "drum_angle_rad": float(start["drum_angle_rad"])}
 
 
-def warm_spin_up(sim, case: MillCase, warm: dict, omega_from_rad_s: float) -> None:
+def warm_spin_up(sim, case: MillCase, warm: dict, omega_from_rad_s: float, thinned: bool = False) -> None:
     """From a neighbour's speed ``omega_from_rad_s`` to this case's: the speed changes linearly in 20 stages
-    over ``ramp_revolutions`` and holds for the rest of ``spin_up_revolutions`` (revolutions of this case)."""
+    over ``ramp_revolutions`` and holds for the rest of ``spin_up_revolutions`` (revolutions of this case),
+    or of ``thinned_spin_up_revolutions`` when the charge was thinned to a lower filling."""
     w = case.speed_rad_s
     period = 2.0 * math.pi / w
-    n_spin = int(round(warm.get("spin_up_revolutions", WARM_SPIN_UP_REVOLUTIONS) * period / sim.dt))
+    key, default = (("thinned_spin_up_revolutions", WARM_THINNED_SPIN_UP_REVOLUTIONS) if thinned
+                    else ("spin_up_revolutions", WARM_SPIN_UP_REVOLUTIONS))
+    n_spin = int(round(warm.get(key, default) * period / sim.dt))
     n_ramp = min(n_spin, int(round(warm.get("ramp_revolutions", WARM_RAMP_REVOLUTIONS) * period / sim.dt)))
     if n_ramp > 0:
         stages = np.round(np.linspace(0, n_ramp, 21)).astype(int)
         for k in range(20):
             sim.run(stages[k + 1] - stages[k], omega_from_rad_s + (w - omega_from_rad_s) * (k + 0.5) / 20)
     sim.run(n_spin - n_ramp, w)
+
+
+FILLING_STEP_WEIGHT = 2.0
+"""A change of filling counts twice a change of speed or liner state in :func:`plan_warm_starts`' distance:
+the charge takes longer to settle from a thinning than from a new speed or a receded liner
+(benchmarks/surrogate_cost.md), so each filling level is reached once and spread along speed and liner."""
 
 
 def plan_warm_starts(spec: SweepSpec, points) -> dict:
@@ -744,7 +768,7 @@ def plan_warm_starts(spec: SweepSpec, points) -> dict:
     (a worn liner only recedes, so a charge that fitted the less worn one fits). The two ends of the speed
     axis at the highest filling on the newest liner start from rest; every other grid node starts from the
     nearest node before it in the order (filling down, liner state up, speed up), with distances in units
-    of each axis's span. Points off the grid (hold-out points, refinement lines) start from the nearest
+    of each axis's span (a filling step weighted by FILLING_STEP_WEIGHT). Points off the grid (hold-out points, refinement lines) start from the nearest
     grid node and are never a start themselves."""
     axes = spec.axes
     span = {k: float(x[-1] - x[0]) or 1.0 for k, x in axes.items()}
@@ -754,8 +778,9 @@ def plan_warm_starts(spec: SweepSpec, points) -> dict:
     rest = sorted((p for p in grid if p not in roots), key=lambda p: (-p[1], p[2], p[0]))
     order = roots + rest
 
-    def dist(p, q):
-        return sum(abs(a - b) / span[k] for a, b, k in zip(p, q, axes))
+    def dist(p, q):                          # rounded: ties are broken by the order, not by round-off
+        return round(sum(abs(a - b) / span[k] * (FILLING_STEP_WEIGHT if k == "filling_fraction" else 1.0)
+                         for a, b, k in zip(p, q, axes)), 9)
 
     def allowed(p, q):
         return q != p and q[1] >= p[1] - 1e-12 and q[2] <= p[2] + 1e-12

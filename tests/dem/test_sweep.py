@@ -227,15 +227,22 @@ def test_dask_cluster_gives_the_same_points(tmp_path):
     """The same points through a dask.distributed LocalCluster (one in-process worker with two threads, so
     two points run at once in one process, the kernels without the GIL) equal the serial ones exactly: no
     state is shared between simulations."""
-    distributed = pytest.importorskip("distributed")
     spec = SweepSpec.from_toml(write_sweep(tmp_path))
     pts = spec.grid_points()[:2]
+    serial, viadask = serial_and_dask(spec, pts, tmp_path)
+    for p in pts:
+        assert viadask[p]["values"] == serial[p]["values"]
+
+
+def serial_and_dask(spec, pts, tmp_path):
+    """The points run serially, and through a dask.distributed LocalCluster of one in-process worker with two
+    threads (skips the test without dask): (serial records, dask records)."""
+    distributed = pytest.importorskip("distributed")
     serial = run_points(spec, pts, Checkpoint(tmp_path / "a", spec.hash()))
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster:
         viadask = run_points(spec, pts, Checkpoint(tmp_path / "b", spec.hash()), scheduler=cluster.scheduler_address)
-    for p in pts:
-        assert viadask[p]["values"] == serial[p]["values"]
+    return serial, viadask
 
 
 def test_checkpoint_of_another_sweep_is_refused(tmp_path):

@@ -7,9 +7,9 @@ import pytest
 
 from milltwin.dem.sweep import (Checkpoint, SweepSpec, evaluate_point, plan_warm_starts, run_points,
                                 warm_start_state)
-from test_sweep import REPO, write_sweep  # noqa: E402
+from test_sweep import REPO, serial_and_dask, write_sweep  # noqa: E402
 
-WARM = "[warm_start]\nspin_up_revolutions = 0.1\nramp_revolutions = 0.05\n[measure]"
+WARM = "[warm_start]\nspin_up_revolutions = 0.1\nramp_revolutions = 0.05\nthinned_spin_up_revolutions = 0.2\n[measure]"
 
 
 def _spec(tmp_path, warm=True, **extra):
@@ -46,33 +46,40 @@ def test_the_plan_starts_each_point_from_a_fuller_charge_on_a_newer_liner(tmp_pa
         q = plan[p]
         if q is not None:
             assert sum(a != b for a, b in zip(p, q)) == 1
+    for J in (0.2, 0.25):                   # each lower filling is reached from a fuller charge once
+        assert sum(p[1] == J and plan[p][1] > J for p in grid) == 1
     assert plan_warm_starts(spec, hold[:1])[grid[5]] == plan[grid[5]]
     assert plan[hold[1]] in grid and plan[hold[1]][1] >= 0.27
 
 
-def test_a_lower_filling_keeps_the_particles_farthest_from_the_axis(tmp_path):
+def test_a_lower_filling_takes_off_a_layer_parallel_to_the_charge_surface(tmp_path):
+    """Thinned to a lower filling, a charge keeps of each class the particles deepest along the direction
+    from the axis to its centre: the kept set is exactly those beyond a line across that direction."""
     spec = _spec(tmp_path)
     full = spec.point_case(0.7, 0.3, 0.0)
     thin = spec.point_case(0.7, 0.2, 0.0)
     n = full.n_particles
     rng = np.random.default_rng(1)
-    pos = rng.uniform(-0.08, 0.08, (n, 3))
+    pos = rng.uniform(-0.03, 0.03, (n, 3)) + np.array([0.03, -0.05, 0.05])     # a charge low and to the right
     start = {"positions_m": pos, "velocities_m_s": rng.normal(size=(n, 3)), "angular_velocities_rad_s": np.zeros((n, 3)),
              "diameters_m": np.full(n, 0.012), "classes": np.zeros(n, np.int32), "drum_angle_rad": 1.25}
     kept = warm_start_state(thin, start)
     assert kept["positions_m"].shape == (thin.n_particles, 3)
     assert kept["drum_angle_rad"] == 1.25
-    r_all = np.sort(np.hypot(pos[:, 0], pos[:, 1]))
-    r_kept = np.hypot(kept["positions_m"][:, 0], kept["positions_m"][:, 1])
-    np.testing.assert_array_equal(np.sort(r_kept), r_all[n - thin.n_particles:])
+    u = pos[:, :2].mean(axis=0)
+    u /= np.linalg.norm(u)
+    depth = pos[:, :2] @ u
+    np.testing.assert_array_equal(np.sort(kept["positions_m"][:, :2] @ u), np.sort(depth)[n - thin.n_particles:])
+    i = np.flatnonzero(np.isin(pos[:, 0], kept["positions_m"][:, 0]))
+    np.testing.assert_array_equal(kept["velocities_m_s"], start["velocities_m_s"][i])     # each keeps its own
     assert warm_start_state(full, {**start, "classes": start["classes"][:-1], "positions_m": pos[:-1],
                                    "diameters_m": start["diameters_m"][:-1]}) is None     # cannot fill up
 
 
 def test_a_warm_start_draws_the_power_of_a_start_from_rest(tmp_path):
     """The test mill at 0.5 of critical and 0.2 filling, started from its neighbour's turning charge at 0.7
-    and 0.3 (speed and filling both changed), after a spin-up of 0.1 revolutions instead of 0.05 s of
-    settling and 0.1 revolutions: the net power of 4 blocks of 0.1 revolutions agrees with the start from
+    and 0.3 (speed and filling both changed), after a spin-up of 0.2 revolutions (from a thinned charge)
+    instead of 0.05 s of settling and 0.1 revolutions: the net power of 4 blocks of 0.1 revolutions agrees with the start from
     rest within 3 standard errors of the difference (both are means of the same steady state), and the
     charge has not blown up (largest overlap under 1 % of a diameter, as the cold run)."""
     spec = _spec(tmp_path, **{"blocks = 2": "blocks = 4"})
@@ -137,3 +144,14 @@ def test_bad_run_length_settings_name_the_field(tmp_path, old, new, tail, field)
                         str(tmp_path / "t.npz")], capture_output=True, text=True, cwd=REPO)
     assert r.returncode == 2, r.stderr
     assert r.stderr.count("\n") == 1 and field in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_warm_sweep_on_a_dask_cluster_gives_the_serial_points(tmp_path):
+    """Through a dask.distributed LocalCluster a point is submitted once its start has finished, and starts
+    from the same charge: the values equal the serial run's exactly."""
+    spec = _spec(tmp_path)
+    pts = [tuple(map(float, p)) for p in spec.grid_points()][:4]
+    serial, viadask = serial_and_dask(spec, pts, tmp_path)
+    for p in pts:
+        assert viadask[p]["values"] == serial[p]["values"]
+        assert viadask[p]["warm_start_from"] == serial[p]["warm_start_from"]
