@@ -169,7 +169,7 @@ def mill_meta(case: MillCase, profile: LinerProfile | None = None, backing_radiu
 # to the first block, the first of them changing the speed linearly; longer from a charge thinned to a lower filling
 WARM_SPIN_UP_REVOLUTIONS = 0.2
 WARM_RAMP_REVOLUTIONS = 0.1
-WARM_THINNED_SPIN_UP_REVOLUTIONS = 0.5
+WARM_THINNED_SPIN_UP_REVOLUTIONS = 0.6
 
 
 def check_run_length(base: MillCase, blocks: int, max_blocks, targets: dict) -> None:
