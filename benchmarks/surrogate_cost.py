@@ -54,9 +54,10 @@ def _spec(variant: str):
     return spec
 
 
-# From the spin-up study (--spin-up-study): a new speed or a receded liner is forgotten within the first 0.1 rev
-# block after the ramp; a thinned charge surges for about half a revolution.
-WARM = {"spin_up_revolutions": 0.2, "ramp_revolutions": 0.1, "thinned_spin_up_revolutions": 0.6}
+# From the spin-up study (--spin-up-study): after a new speed the power is steady from the first 0.1 rev block
+# after the ramp, the wear rate from 0.4 rev after the change; a thinned charge from 0.4 rev, both outputs. The
+# spin-up is that, and one block more for the thinned charge.
+WARM = {"spin_up_revolutions": 0.4, "ramp_revolutions": 0.1, "thinned_spin_up_revolutions": 0.5}
 # The DEM's noise at a node kept to half the table's hold-out goals (net power median 3 %, wear 10 %), so that
 # the interpolation keeps the other half; blocks of 0.2 rev (about 5 passages of the 24 wave lifters),
 # at least 3 of them for a standard error, at most 8 (1.6 rev, the baseline's whole run).
@@ -260,7 +261,7 @@ def write_report() -> str:
             if ref is None:
                 continue
             revs = np.array(t["revolutions_since_change"])
-            for k, unit, scale in (("net_power_W", "MW", 1e-6), ("wear_volume_rate_m3_s", "cm3/h", 1e6 * 3600)):
+            for k, unit, scale in (("net_power_W", "MW", 1e-6), ("wear_volume_rate_m3_s", "m3/s", 1.0)):
                 x = np.array(t[k])
                 sd = float(np.std(x[revs >= 0.5 + st["ramp_revolutions"] - 1e-9], ddof=1))
                 z = (x - ref[k][0]) / math.hypot(sd, ref[k][1])

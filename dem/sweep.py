@@ -167,9 +167,9 @@ def mill_meta(case: MillCase, profile: LinerProfile | None = None, backing_radiu
 
 # defaults of [warm_start] (benchmarks/surrogate_cost.md, the MSHTS mill): revolutions from a neighbour's charge
 # to the first block, the first of them changing the speed linearly; longer from a charge thinned to a lower filling
-WARM_SPIN_UP_REVOLUTIONS = 0.2
+WARM_SPIN_UP_REVOLUTIONS = 0.4
 WARM_RAMP_REVOLUTIONS = 0.1
-WARM_THINNED_SPIN_UP_REVOLUTIONS = 0.6
+WARM_THINNED_SPIN_UP_REVOLUTIONS = 0.5
 
 
 def check_run_length(base: MillCase, blocks: int, max_blocks, targets: dict) -> None:
