@@ -6,9 +6,11 @@ from an empty checkpoint on this machine with two local workers, once per varian
 - ``baseline``: the sweep as it is built today (`milltwin surrogate build --workers 2`): every point
   settles from rest and spins up; fixed blocks; the grid, then the hold-out points.
 - ``warm``: each point starts from the turning charge of its nearest finished neighbour
-  (`[numerics] warm_start`), grid and hold-out points in one pool, the longest ready point first.
+  (`[warm_start]`), grid and hold-out points in one pool, the longest ready point first.
 - ``warm_error``: warm, and the measurement ends when the power's and the wear rate's block standard
   errors reach their targets (`[measure] target_relative_se`).
+- ``warm_error_dt2``: warm_error with the time step twice the case's (the fidelity lever: the cheapest
+  setting of the run-time-against-error table, its error measured on this mill family).
 
 Each variant writes ``benchmarks/surrogate_cost/<variant>.json``: the wall time, the load average, the
 points' own wall times and the hold-out errors against the DEM (its own hold-out records, and the
@@ -51,6 +53,9 @@ def _spec(variant: str):
         spec.max_blocks = MAX_BLOCKS
         spec.blocks = MIN_BLOCKS
         spec.block_revolutions = ERROR_BLOCK_REVOLUTIONS
+    if variant == "warm_error_dt2":
+        spec = _spec("warm_error")
+        spec.numerics = {**spec.numerics, "safety_factor": 2 * spec.base_case.numerics.safety_factor}
     return spec
 
 
@@ -63,6 +68,30 @@ WARM = {"spin_up_revolutions": 0.4, "ramp_revolutions": 0.1, "thinned_spin_up_re
 # at least 3 of them for a standard error, at most 8 (1.6 rev, the baseline's whole run).
 TARGETS = {"net_power_W": 0.015, "wear_volume_rate_m3_s": 0.05}
 MIN_BLOCKS, MAX_BLOCKS, ERROR_BLOCK_REVOLUTIONS = 3, 8, 0.2
+# Fidelity (warm_error_dt2): the time step twice the case's (its safety factor doubled), the cheapest setting of
+# the run-time-against-error table (dem/tolerance_table.json: 1.76 x for 0.6 % power and 0.7 % wear on the lab
+# mill); measured on this mill family by its node differences from the baseline and its hold-out errors.
+
+
+def point_steps(spec, rec) -> int:
+    """The time steps a point ran (its record's ``steps``; for records without it, from the plan the sweep
+    follows: settling and spin-up from rest, or the warm spin-up, then its blocks)."""
+    if "steps" in rec:
+        return int(rec["steps"])
+    from milltwin.dem.simulation import TimeStep, choose_time_step, plan_run
+
+    case = spec.point_case(*rec["point"])
+    dt = rec["dt_s"] if "dt_s" in rec else choose_time_step(case).dt_s
+    period = 2 * math.pi / case.speed_rad_s
+    n_block = max(1, int(round(spec.block_revolutions * period / dt)))
+    blocks = rec.get("blocks", spec.blocks)
+    src = rec.get("warm_start_from")
+    if src is None:
+        plan = plan_run(case, time_step=TimeStep(dt, dt, dt, 0.0, 0.0, False))
+        return plan.settle_steps + plan.spin_up_steps + blocks * n_block
+    thinned = src[1] > rec["point"][1] + 1e-12
+    spin = spec.warm_start["thinned_spin_up_revolutions" if thinned else "spin_up_revolutions"]
+    return int(round(spin * period / dt)) + blocks * n_block
 
 
 def _errors(table, records) -> dict:
@@ -79,23 +108,47 @@ def _errors(table, records) -> dict:
     return out
 
 
-def run_variant(variant: str, workers: int) -> dict:
+def compare_with_baseline(variant: str, rec: dict, base: dict) -> dict:
+    """The variant's table at the baseline's hold-out DEM points, and its DEM at the nodes against the
+    baseline's (median / max), from the two variants' JSON records."""
+    import numpy as np
+    from milltwin.dem.sweep import table_from_records
+
+    spec = _spec(variant)
+    grid = spec.grid_points()
+    mine = {tuple(p): {"point": p, "values": v, "errors": e} for p, v, e in zip(rec["points"], rec["values"], rec["errors"])}
+    theirs = {tuple(p): {"point": p, "values": v, "errors": e} for p, v, e in zip(base["points"], base["values"], base["errors"])}
+    table = table_from_records(spec, {p: mine[tuple(map(float, p))] for p in grid})
+    out = {"holdout_errors_baseline_dem": _errors(table, [theirs[tuple(map(float, p))] for p in spec.holdout])}
+    diffs = {}
+    for k in OUTPUTS:
+        d = [abs(mine[p]["values"][k] - theirs[p]["values"][k]) / (1.0 if k.endswith("_deg") else abs(theirs[p]["values"][k]))
+             for p in map(lambda q: tuple(map(float, q)), grid) if k in mine[p]["values"] and k in theirs[p]["values"]]
+        if d:
+            diffs[k] = {"median": float(np.median(d)), "max": float(np.max(d))}
+    out["node_difference_from_baseline"] = diffs
+    return out
+
+
+def run_variant(variant: str, workers: int, grid_wall_s: float | None = None) -> dict:
+    """Build the variant's table from an empty checkpoint (``grid_wall_s``: the baseline's grid finished
+    before, in that many seconds; only its hold-out points are run now, and the wall is the sum)."""
     from milltwin.dem.sweep import Checkpoint, run_points, run_sweep, table_from_records
 
     spec = _spec(variant)
     ck_dir = WORK / f"{variant}.checkpoint"
-    if ck_dir.exists():
+    if ck_dir.exists() and grid_wall_s is None:
         shutil.rmtree(ck_dir)                  # from empty: the cost of the whole table
     loads = [machine.load_average()]
     t0 = time.perf_counter()
-    if variant == "baseline":                  # as `milltwin surrogate build` runs today
+    if variant == "baseline":                  # as `milltwin surrogate build` ran until 2026-12-22
         table = run_sweep(spec, ck_dir, workers=workers, progress=True)
         run_points(spec, spec.holdout, Checkpoint(ck_dir, spec.hash()), workers=workers, progress=True)
     else:
         recs = run_points(spec, spec.grid_points() + list(spec.holdout), Checkpoint(ck_dir, spec.hash()),
                           workers=workers, progress=True)
         table = table_from_records(spec, recs)
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 + (grid_wall_s or 0.0)
     loads.append(machine.load_average())
     ck = Checkpoint(ck_dir, spec.hash())
     grid = spec.grid_points()
@@ -105,28 +158,11 @@ def run_variant(variant: str, workers: int) -> dict:
            "finished_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": wall,
            "point_wall_s": [r["wall_s"] for r in points], "points": [r["point"] for r in points],
            "n_particles": [r["n_particles"] for r in points],
+           "steps": [point_steps(spec, r) for r in points],
            "blocks": [r.get("blocks", spec.blocks) for r in points],
            "warm_start_from": [r.get("warm_start_from") for r in points],
            "holdout_errors_own": _errors(table, hold),
            "values": [r["values"] for r in points], "errors": [r["errors"] for r in points]}
-    base_ck = WORK / "baseline.checkpoint"
-    if variant != "baseline" and base_ck.exists():
-        bspec = _spec("baseline")
-        bck = Checkpoint(base_ck, bspec.hash())
-        bhold = [bck.get(tuple(map(float, p))) for p in bspec.holdout]
-        if all(r is not None for r in bhold):
-            rec["holdout_errors_baseline_dem"] = _errors(table, bhold)
-        bgrid = [bck.get(p) for p in grid]
-        if all(r is not None for r in bgrid):    # node by node: this variant's DEM against the baseline's
-            diffs = {}
-            for k in OUTPUTS:
-                d = [abs(r["values"][k] - b["values"][k]) / (1.0 if k.endswith("_deg") else abs(b["values"][k]))
-                     for r, b in zip(points[:len(grid)], bgrid) if k in r["values"]]
-                if d:
-                    import numpy as np
-
-                    diffs[k] = {"median": float(np.median(d)), "max": float(np.max(d))}
-            rec["node_difference_from_baseline"] = diffs
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f"{variant}.json").write_text(json.dumps(rec, indent=1))
     return rec
@@ -185,7 +221,8 @@ def spin_up_study(quick: bool = False, only=None) -> dict:
 
 VARIANT_TEXT = {"baseline": "today's build: from rest, 3 blocks of 0.35 rev, grid then hold-out points",
                 "warm": "warm starts, one pool, longest chain first",
-                "warm_error": "warm starts + blocks until the error targets are met"}
+                "warm_error": "warm starts + blocks until the error targets are met",
+                "warm_error_dt2": "warm_error + the time step x 2 (safety factor 0.4)"}
 
 
 def _fmt_err(e: dict | None, k: str) -> str:
@@ -201,6 +238,14 @@ def write_report() -> str:
     import numpy as np
 
     recs = {v: json.loads((OUT / f"{v}.json").read_text()) for v in VARIANT_TEXT if (OUT / f"{v}.json").exists()}
+    for v, r in recs.items():                  # particle-steps: the work, whatever the machine's load
+        if "steps" not in r:                   # written before the records kept their steps: from the plan
+            spec = _spec(v)
+            r["steps"] = [point_steps(spec, {"point": p, "blocks": b, "warm_start_from": f})
+                          for p, b, f in zip(r["points"], r["blocks"], r["warm_start_from"])]
+        r["work"] = float(sum(n * k for n, k in zip(r["n_particles"], r["steps"])))
+        if v != "baseline" and "baseline" in recs:
+            r.update(compare_with_baseline(v, r, recs["baseline"]))
     lines = ["# What a surrogate table costs: the MSHTS grid, lever by lever", "",
              "`python benchmarks/surrogate_cost.py --variant V` for each variant, then `--report`. The seed 003 MSHTS",
              "sweep (`scenarios/tables/mshts_5500x6500.sweep.toml`: 3 speeds x 3 ball loadings x 3 liner states and",
@@ -211,16 +256,18 @@ def write_report() -> str:
              "power and wear, in degrees for the angles: against the variant's own hold-out DEM points, and against",
              "the baseline's (from rest, the longer run) at the same points.", ""]
     if recs:
-        lines += ["| variant | what | finished | load average (start; end) | wall min | core min | idle | points from rest | "
+        lines += ["| variant | what | finished | load average (start; end) | wall min | core min | idle | work, 1e9 particle-steps | "
+                  "particle-steps/s per worker | points from rest | "
                   "median blocks | net power, own | wear rate, own | net power vs baseline DEM | wear rate vs baseline DEM | "
-                  "toe, own | shoulder, own |", "|" + "---|" * 15]
+                  "toe, own | shoulder, own |", "|" + "---|" * 17]
         for v, r in recs.items():
             core = sum(r["point_wall_s"])
             idle = 1.0 - core / (r["workers"] * r["wall_s"])
             cold = sum(f is None for f in r["warm_start_from"]) if v != "baseline" else len(r["points"])
             own, vsb = r["holdout_errors_own"], r.get("holdout_errors_baseline_dem")
             lines.append(f"| {v} | {VARIANT_TEXT[v]} | {r['finished_utc']} | {r['load_average'][0]}; {r['load_average'][1]} | "
-                         f"{r['wall_s'] / 60:.1f} | {core / 60:.1f} | {100 * idle:.0f} % | {cold} of {len(r['points'])} | "
+                         f"{r['wall_s'] / 60:.1f} | {core / 60:.1f} | {100 * idle:.0f} % | {r['work'] / 1e9:.2f} | "
+                         f"{r['work'] / core / 1e6:.2f} M | {cold} of {len(r['points'])} | "
                          f"{np.median(r['blocks']):.0f} | {_fmt_err(own, 'net_power_W')} | {_fmt_err(own, 'wear_volume_rate_m3_s')} | "
                          f"{_fmt_err(vsb, 'net_power_W') if v != 'baseline' else '-'} | "
                          f"{_fmt_err(vsb, 'wear_volume_rate_m3_s') if v != 'baseline' else '-'} | "
@@ -231,8 +278,9 @@ def write_report() -> str:
             for v, r in recs.items():
                 if v == "baseline":
                     continue
-                lines.append(f"- `{v}`: {b['wall_s'] / r['wall_s']:.2f} x faster in wall time than the baseline, "
-                             f"{sum(b['point_wall_s']) / sum(r['point_wall_s']):.2f} x in core time.")
+                lines.append(f"- `{v}`: {b['work'] / r['work']:.2f} x less work than the baseline (particle-steps), "
+                             f"{b['wall_s'] / r['wall_s']:.2f} x less wall time, {sum(b['point_wall_s']) / sum(r['point_wall_s']):.2f} x "
+                             f"less core time (the baseline's machine more loaded: the load averages above).")
                 d = r.get("node_difference_from_baseline", {})
                 if d:
                     parts = [f"{k} {100 * v2['median']:.2f} % / {100 * v2['max']:.2f} %" if not k.endswith("_deg") else
@@ -277,8 +325,10 @@ def write_report() -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--variant", choices=("baseline", "warm", "warm_error"))
+    ap.add_argument("--variant", choices=tuple(VARIANT_TEXT))
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--grid-wall-s", type=float, help="baseline only: its grid finished in this many seconds; "
+                    "run the hold-out points and add their time")
     ap.add_argument("--spin-up-study", action="store_true", help="power against the time since a warm start's change")
     ap.add_argument("--quick", action="store_true", help="with --spin-up-study: a few hundredths of a revolution")
     ap.add_argument("--only", nargs="+", help="with --spin-up-study: these changes only (by the start of their name)")
@@ -299,7 +349,7 @@ def main(argv=None) -> int:
         path.write_text(json.dumps(rec, indent=1))
         print(json.dumps({k: v["wall_s"] for k, v in rec["targets"].items()}, indent=1))
     if a.variant:
-        rec = run_variant(a.variant, a.workers)
+        rec = run_variant(a.variant, a.workers, a.grid_wall_s)
         print(json.dumps({k: rec[k] for k in ("variant", "wall_s", "load_average", "holdout_errors_own")}, indent=1))
     return 0
 

@@ -663,7 +663,7 @@ def evaluate_point(spec: SweepSpec, point: tuple, start: dict | None = None) -> 
     instead of from rest. With ``target_relative_se`` the point measures more blocks, up to ``max_blocks``,
     until every target output's block standard error over its mean is within its target.
     Returns {"point", "case_hash", "n_particles", "dt_s", "wall_s", "values", "errors", "engine", "blocks",
-    "warm_start_from"}, and with ``[warm_start]`` also "final_state" (kept beside the checkpoint, not in it)."""
+    "steps", "warm_start_from"}, and with ``[warm_start]`` also "final_state" (kept beside the checkpoint, not in it)."""
     if spec.engine.get("name", "builtin") == "liggghts":
         return evaluate_point_liggghts(spec, point)
     from .simulation import Simulation, measure, simulate
@@ -696,7 +696,8 @@ def evaluate_point(spec: SweepSpec, point: tuple, start: dict | None = None) -> 
         blocks.append(outputs_of(measure(sim, n_block), case))
     rec = {"point": list(point), "case_hash": case.hash(), "n_particles": sim.n, "dt_s": sim.dt,
            "wall_s": time.perf_counter() - t0, "values": values, "errors": errors, "engine": "builtin",
-           "blocks": len(blocks), "warm_start_from": None if kept is None else list(start["from_point"])}
+           "blocks": len(blocks), "steps": int(sim.steps_done),
+           "warm_start_from": None if kept is None else list(start["from_point"])}
     if spec.warm_start is not None:
         rec["final_state"] = sim.turning_state(case.speed_rad_s)
     return rec
