@@ -1,7 +1,7 @@
 """``milltwin surrogate`` commands: build a table from a sweep file, show it, evaluate it.
 
     milltwin surrogate build SWEEP.toml --out TABLE.npz [--workers N | --scheduler ADDRESS]
-                             [--checkpoint DIR] [--refine OUTPUT --tolerance T [--max-points N]] [--quiet]
+                             [--checkpoint DIR] [--refine OUTPUT [OUTPUT ...] --tolerance T [T ...] [--max-points N]] [--quiet]
                              [--overwrite]
     milltwin surrogate show TABLE.npz
     milltwin surrogate eval TABLE.npz --speed S --filling J --liner W [--clamp]
@@ -17,7 +17,7 @@ from pathlib import Path
 def _build(args) -> int:
     from milltwin.millbase.errors import InputError
     from .surrogate import SurrogateTable
-    from .sweep import Checkpoint, SweepFile, holdout_errors, refine, run_points, run_sweep
+    from .sweep import Checkpoint, SweepFile, holdout_errors, refine, refine_targets, run_points, run_sweep
 
     import os
 
@@ -29,8 +29,7 @@ def _build(args) -> int:
         raise InputError("--max-points", args.max_points, "must be an integer in [1, 100000]")
     if (args.refine is None) != (args.tolerance is None):
         raise InputError("--refine", args.refine, "give --refine OUTPUT together with --tolerance T")
-    if args.tolerance is not None and not 0 < args.tolerance < 1:
-        raise InputError("--tolerance", args.tolerance, "must be a relative error in (0, 1)")
+    targets = refine_targets(args.refine, args.tolerance) if args.refine is not None else None
     from .outdir import check_out, partial_file, publish_files
 
     out = check_out(args.out, kind="file", overwrite=args.overwrite)
@@ -46,8 +45,9 @@ def _build(args) -> int:
         from .sweep import expected_outputs
 
         names = expected_outputs(sweep.base)
-        if args.refine not in names:
-            raise InputError("--refine", args.refine, f"is not an output of this sweep ({', '.join(names)})")
+        for k in targets:
+            if k not in names:
+                raise InputError("--refine", k, f"is not an output of this sweep ({', '.join(names)})")
     sweep.make_campaign(progress=not args.quiet)   # the liner states, when the campaign is still to be made
     spec = sweep.spec()
     if args.refine is None:
@@ -57,10 +57,11 @@ def _build(args) -> int:
         table = run_sweep(spec, ck_dir, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
         history = None
     else:
-        table, history = refine(spec, ck_dir, args.refine, args.tolerance, max_points=args.max_points,
+        table, history = refine(spec, ck_dir, targets, max_points=args.max_points,
                                 workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
-        if args.refine not in table.outputs:
-            raise InputError("--refine", args.refine, f"is not an output of this sweep ({', '.join(table.outputs)})")
+        for k in targets:
+            if k not in table.outputs:
+                raise InputError("--refine", k, f"is not an output of this sweep ({', '.join(table.outputs)})")
     lines = [table.summary()]
     # files beside the table: written under temporary names, renamed with the table (the table last)
     sidecars = {"holdout": out.with_name(out.stem + ".holdout.csv"), "refine": out.with_name(out.stem + ".refine.csv")}
@@ -135,8 +136,10 @@ def add_cli(subparsers) -> None:
     b.add_argument("--checkpoint", help="directory of finished points (default: next to --out)")
     b.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     b.add_argument("--scheduler", help="address of a dask.distributed scheduler (instead of local workers)")
-    b.add_argument("--refine", metavar="OUTPUT", help="refine the speed and filling axes for this output")
-    b.add_argument("--tolerance", type=float, help="relative error the refinement aims for")
+    b.add_argument("--refine", metavar="OUTPUT", nargs="+",
+                   help="refine the speed and filling axes for these outputs (table names, e.g. net_power_W)")
+    b.add_argument("--tolerance", type=float, nargs="+",
+                   help="relative error the refinement aims for: one for every output, or one per output")
     b.add_argument("--max-points", type=int, default=200, help="largest grid the refinement may make")
     b.add_argument("--quiet", action="store_true", help="no progress bars")
     b.add_argument("--overwrite", action="store_true",

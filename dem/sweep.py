@@ -1295,19 +1295,47 @@ def holdout_errors(table: SurrogateTable, records: list) -> "pandas.DataFrame":
     return pd.DataFrame(rows)
 
 
-def refine(spec: SweepSpec, checkpoint_dir, output: str, tolerance: float, *, max_points: int = 200,
-           workers: int = 1, scheduler: str | None = None, evaluator=evaluate_point, progress: bool = False):
-    """Adaptive refinement of the speed and filling axes for ``output``.
+def refine_targets(output, tolerance=None) -> dict:
+    """``{output: relative tolerance}`` from one output name and its tolerance, a list of names with one
+    tolerance for all or one each, or a mapping already. Raises InputError for a tolerance outside (0, 1)."""
+    if isinstance(output, dict):
+        targets = {str(k): float(v) for k, v in output.items()}
+    else:
+        names = [output] if isinstance(output, str) else list(output)
+        if not names:
+            raise InputError("--refine", [], "name at least one output")
+        tols = tolerance if isinstance(tolerance, (list, tuple)) else [tolerance] * len(names)
+        if len(tols) == 1 and len(names) > 1:
+            tols = list(tols) * len(names)
+        if len(tols) != len(names):
+            raise InputError("--tolerance", list(tols), f"give one tolerance, or one per output ({len(names)})")
+        targets = dict(zip(names, (float(t) if t is not None else math.nan for t in tols)))
+    if not targets:
+        raise InputError("--refine", [], "name at least one output")
+    for k, t in targets.items():
+        if not 0 < t < 1:
+            raise InputError("--tolerance", t, f"must be a relative error in (0, 1) (for {k})")
+    return targets
 
-    Each round probes the midpoint of every speed and filling interval (other coordinates at the centre
-    node of their axes; liner states stay the campaign's), compares the table with the DEM there, and
-    inserts the midpoint of the worst interval whose relative error exceeds ``tolerance`` (and, for a
-    noisy DEM, twice the probe's standard error) as a new grid line; the new line's points are run and
-    the table rebuilt. Stops when every probe is within tolerance or the grid would exceed ``max_points``.
-    Returns (table, history DataFrame).
+
+def refine(spec: SweepSpec, checkpoint_dir, output, tolerance=None, *, max_points: int = 200,
+           workers: int = 1, scheduler: str | None = None, evaluator=evaluate_point, progress: bool = False):
+    """Adaptive refinement of the speed and filling axes for one output or several.
+
+    ``output``: an output name with its relative ``tolerance``, or a mapping {output: tolerance} (names
+    and tolerances as :func:`refine_targets` reads them). Each round probes the midpoint of every speed and
+    filling interval (other coordinates at the centre node of their axes; liner states stay the
+    campaign's), compares the table with the DEM there, and inserts the midpoint of the interval whose
+    relative error over its output's tolerance is largest, among those beyond the tolerance (and, for a
+    noisy DEM, beyond twice the probe's standard error), as a new grid line; the new line's points are run
+    and the table rebuilt. Stops when every probe is within tolerance or the grid would exceed
+    ``max_points``. Returns (table, history DataFrame: per round the grid's size, the largest probe error of
+    each output ``max_probe_relative_error:<output>`` and over all of them ``max_probe_relative_error``, the
+    axis refined and the value inserted).
     """
     import pandas as pd
 
+    targets = refine_targets(output, tolerance)
     ck = Checkpoint(checkpoint_dir, spec.hash())
     axes = {k: np.asarray(v, float).copy() for k, v in spec.axes.items()}
     history = []
@@ -1326,17 +1354,21 @@ def refine(spec: SweepSpec, checkpoint_dir, output: str, tolerance: float, *, ma
         prec = run_points(spec, [p for _, _, p in probes], ck, workers=workers, scheduler=scheduler,
                           evaluator=evaluator, progress=False)
         worst = None
-        max_err = 0.0
+        max_err = {k: 0.0 for k in targets}
         for a, i, p in probes:
             r = prec[p]
-            d, se = r["values"][output], r["errors"][output]
-            v = float(table.evaluate(output, *p))
-            err = abs(v - d) / max(abs(d), 1e-300)
-            max_err = max(max_err, err)
-            if err > tolerance and abs(v - d) > 2.0 * se and (worst is None or err > worst[0]):
-                worst = (err, a, p[a])
+            for k, tol in targets.items():
+                d, se = r["values"][k], r["errors"][k]
+                v = float(table.evaluate(k, *p))
+                err = abs(v - d) / max(abs(d), 1e-300)
+                max_err[k] = max(max_err[k], err)
+                score = err / tol
+                if err > tol and abs(v - d) > 2.0 * se and (worst is None or score > worst[0]):
+                    worst = (score, a, p[a])
         history.append({"round": round_, "points": math.prod(len(x) for x in axes.values()),
-                        "max_probe_relative_error": max_err, "refined_axis": None if worst is None else STANDARD_AXES[worst[1]],
+                        "max_probe_relative_error": max(max_err.values()),
+                        **{f"max_probe_relative_error:{k}": e for k, e in max_err.items()},
+                        "refined_axis": None if worst is None else STANDARD_AXES[worst[1]],
                         "inserted": None if worst is None else worst[2]})
         if worst is None:
             break

@@ -283,6 +283,54 @@ def test_refinement_meets_its_tolerance_where_the_function_is_sharp(tmp_path):
     assert np.max(np.abs(table.evaluate(OUT, ss, jj, w) - exact) / exact) < 0.03
 
 
+WEAR = "wear_volume_rate_m3_s"
+
+
+def two_bumps(spec, point):
+    """Two outputs with known answers and no noise: the power as in :func:`bump` (sharp in speed, linear
+    in filling), the wear rate smooth in speed and sharp in filling near 0.26 (its values in m3/s)."""
+    s, J, w = point
+    rec = bump(spec, point)
+    rec["values"][WEAR] = 1e-8 * (1.0 + s + 0.8 * math.exp(-((J - 0.26) / 0.01) ** 2) + 0.3 * w)
+    rec["errors"][WEAR] = 0.0
+    return rec
+
+
+def test_refinement_for_two_outputs_refines_each_where_it_is_sharp(tmp_path):
+    """Refining for the power and the wear rate, each with its own tolerance, puts speed lines at the
+    power's bump and filling lines at the wear rate's, and stops with every probe of each output within its
+    tolerance; refining for the power alone leaves the filling axis as it was (the wear rate's bump is not
+    its business)."""
+    spec = SweepSpec.from_toml(write_sweep(tmp_path))
+    spec.axes["speed_fraction_critical"] = np.array([0.5, 0.6, 0.7, 0.8, 0.9])
+    spec.axes["filling_fraction"] = np.array([0.2, 0.25, 0.3])
+    tols = {OUT: 0.01, WEAR: 0.03}
+    table, hist = refine(spec, tmp_path / "ck2", tols, evaluator=two_bumps, max_points=2000)
+    last = hist.iloc[-1]
+    assert last[f"max_probe_relative_error:{OUT}"] <= tols[OUT]
+    assert last[f"max_probe_relative_error:{WEAR}"] <= tols[WEAR]
+    assert last["max_probe_relative_error"] == max(last[f"max_probe_relative_error:{k}"] for k in tols)
+    s, J = table.axes["speed_fraction_critical"], table.axes["filling_fraction"]
+    assert np.sum((s > 0.7) & (s < 0.86)) > 2                  # lines went to the power's bump
+    assert np.sum((J > 0.24) & (J < 0.28)) > 2                 # and to the wear rate's
+    alone, _ = refine(spec, tmp_path / "ck3", OUT, 0.01, evaluator=two_bumps, max_points=2000)
+    assert len(alone.axes["filling_fraction"]) == 3
+
+
+@pytest.mark.parametrize("output, tolerance, field", [
+    (["net_power_W", WEAR], [0.01, 0.02, 0.03], "--tolerance"),   # three tolerances for two outputs
+    ("net_power_W", 1.5, "--tolerance"),                           # not a relative error
+    ({"net_power_W": 0.0}, None, "--tolerance"),
+    ([], [0.01], "--refine"),
+])
+def test_refinement_targets_refuse_bad_tolerances(output, tolerance, field):
+    from milltwin.dem.sweep import refine_targets
+
+    with pytest.raises(InputError) as e:
+        refine_targets(output, tolerance)
+    assert e.value.field == field
+
+
 def test_holdout_errors_frame(tmp_path):
     spec = SweepSpec.from_toml(write_sweep(tmp_path))
     ck = Checkpoint(tmp_path / "ck", spec.hash())
