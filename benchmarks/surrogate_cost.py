@@ -34,6 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import _machine as machine  # noqa: E402
+import numpy as np  # noqa: E402
 
 SWEEP = ROOT / "scenarios" / "tables" / "mshts_5500x6500.sweep.toml"
 OUT = ROOT / "benchmarks" / "surrogate_cost"
@@ -56,6 +57,10 @@ def _spec(variant: str):
     if variant == "warm_error_dt2":
         spec = _spec("warm_error")
         spec.numerics = {**spec.numerics, "safety_factor": 2 * spec.base_case.numerics.safety_factor}
+    if variant.endswith("_adaptive"):          # the first and last node of each speed and filling axis only
+        spec = _spec(variant[:-len("_adaptive")])
+        for k in ("speed_fraction_critical", "filling_fraction"):
+            spec.axes[k] = spec.axes[k][[0, -1]]
     return spec
 
 
@@ -68,6 +73,10 @@ WARM = {"spin_up_revolutions": 0.4, "ramp_revolutions": 0.1, "thinned_spin_up_re
 # at least 3 of them for a standard error, at most 8 (1.6 rev, the baseline's whole run).
 TARGETS = {"net_power_W": 0.015, "wear_volume_rate_m3_s": 0.05}
 MIN_BLOCKS, MAX_BLOCKS, ERROR_BLOCK_REVOLUTIONS = 3, 8, 0.2
+# Adaptive placement (*_adaptive): from the axes' end nodes, speed and filling lines are added where a probe's
+# interpolation error is largest over its tolerance (dem.sweep.refine), until every probe is within: the other
+# half of each hold-out goal.
+REFINE_TARGETS = {"net_power_W": 0.015, "wear_volume_rate_m3_s": 0.05}
 # Fidelity (warm_error_dt2): the time step twice the case's (its safety factor doubled), the cheapest setting of
 # the run-time-against-error table (dem/tolerance_table.json: 1.76 x for 0.6 % power and 0.7 % wear on the lab
 # mill); measured on this mill family by its node differences from the baseline and its hold-out errors.
@@ -111,29 +120,33 @@ def _errors(table, records) -> dict:
 def compare_with_baseline(variant: str, rec: dict, base: dict) -> dict:
     """The variant's table at the baseline's hold-out DEM points, and its DEM at the nodes against the
     baseline's (median / max), from the two variants' JSON records."""
-    import numpy as np
     from milltwin.dem.sweep import table_from_records
 
+    from milltwin.dem.sweep import grid_points
+
     spec = _spec(variant)
-    grid = spec.grid_points()
+    axes = {k: np.asarray(v, float) for k, v in rec["axes"].items()} if "axes" in rec else spec.axes
     mine = {tuple(p): {"point": p, "values": v, "errors": e} for p, v, e in zip(rec["points"], rec["values"], rec["errors"])}
     theirs = {tuple(p): {"point": p, "values": v, "errors": e} for p, v, e in zip(base["points"], base["values"], base["errors"])}
-    table = table_from_records(spec, {p: mine[tuple(map(float, p))] for p in grid})
+    table = table_from_records(spec, {p: mine[tuple(map(float, p))] for p in grid_points(axes)}, axes)
+    hold = {tuple(map(float, p)) for p in spec.holdout}
+    grid = [p for p in map(lambda q: tuple(map(float, q)), rec["points"]) if p in theirs and p not in hold]
     out = {"holdout_errors_baseline_dem": _errors(table, [theirs[tuple(map(float, p))] for p in spec.holdout])}
     diffs = {}
     for k in OUTPUTS:
         d = [abs(mine[p]["values"][k] - theirs[p]["values"][k]) / (1.0 if k.endswith("_deg") else abs(theirs[p]["values"][k]))
-             for p in map(lambda q: tuple(map(float, q)), grid) if k in mine[p]["values"] and k in theirs[p]["values"]]
+             for p in grid if k in mine[p]["values"] and k in theirs[p]["values"]]
         if d:
             diffs[k] = {"median": float(np.median(d)), "max": float(np.max(d))}
     out["node_difference_from_baseline"] = diffs
+    out["nodes_shared_with_baseline"] = len(grid)
     return out
 
 
 def run_variant(variant: str, workers: int, grid_wall_s: float | None = None) -> dict:
     """Build the variant's table from an empty checkpoint (``grid_wall_s``: the baseline's grid finished
     before, in that many seconds; only its hold-out points are run now, and the wall is the sum)."""
-    from milltwin.dem.sweep import Checkpoint, run_points, run_sweep, table_from_records
+    from milltwin.dem.sweep import Checkpoint, grid_points, refine, run_points, run_sweep, table_from_records
 
     spec = _spec(variant)
     ck_dir = WORK / f"{variant}.checkpoint"
@@ -141,8 +154,12 @@ def run_variant(variant: str, workers: int, grid_wall_s: float | None = None) ->
         shutil.rmtree(ck_dir)                  # from empty: the cost of the whole table
     loads = [machine.load_average()]
     t0 = time.perf_counter()
+    history = None
     if variant == "baseline":                  # as `milltwin surrogate build` ran until 2026-12-22
         table = run_sweep(spec, ck_dir, workers=workers, progress=True)
+        run_points(spec, spec.holdout, Checkpoint(ck_dir, spec.hash()), workers=workers, progress=True)
+    elif variant.endswith("_adaptive"):        # as `milltwin surrogate build --refine A B --tolerance TA TB`
+        table, history = refine(spec, ck_dir, dict(REFINE_TARGETS), workers=workers, progress=True)
         run_points(spec, spec.holdout, Checkpoint(ck_dir, spec.hash()), workers=workers, progress=True)
     else:
         recs = run_points(spec, spec.grid_points() + list(spec.holdout), Checkpoint(ck_dir, spec.hash()),
@@ -151,8 +168,13 @@ def run_variant(variant: str, workers: int, grid_wall_s: float | None = None) ->
     wall = time.perf_counter() - t0 + (grid_wall_s or 0.0)
     loads.append(machine.load_average())
     ck = Checkpoint(ck_dir, spec.hash())
-    grid = spec.grid_points()
+    axes = {k: np.asarray(v, float) for k, v in table.axes.items()}
+    grid = grid_points(axes)
     points = [ck.get(p) for p in grid + list(spec.holdout)]
+    if history is not None:                    # and the probes: every point the build ran
+        known = {Checkpoint.key(p) for p in grid + list(spec.holdout)}
+        points += [json.loads(f.read_text()) for f in sorted((ck_dir / "points").glob("*.json"))
+                   if f.stem not in known]
     hold = [ck.get(tuple(map(float, p))) for p in spec.holdout]
     rec = {"variant": variant, "workers": workers, "machine": machine.description(), "load_average": loads,
            "finished_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": wall,
@@ -162,7 +184,10 @@ def run_variant(variant: str, workers: int, grid_wall_s: float | None = None) ->
            "blocks": [r.get("blocks", spec.blocks) for r in points],
            "warm_start_from": [r.get("warm_start_from") for r in points],
            "holdout_errors_own": _errors(table, hold),
-           "values": [r["values"] for r in points], "errors": [r["errors"] for r in points]}
+           "values": [r["values"] for r in points], "errors": [r["errors"] for r in points],
+           "axes": {k: v.tolist() for k, v in axes.items()}}
+    if history is not None:
+        rec["refinement"] = json.loads(history.to_json(orient="records"))
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f"{variant}.json").write_text(json.dumps(rec, indent=1))
     return rec
@@ -222,7 +247,9 @@ def spin_up_study(quick: bool = False, only=None) -> dict:
 VARIANT_TEXT = {"baseline": "today's build: from rest, 3 blocks of 0.35 rev, grid then hold-out points",
                 "warm": "warm starts, one pool, longest chain first",
                 "warm_error": "warm starts + blocks until the error targets are met",
-                "warm_error_dt2": "warm_error + the time step x 2 (safety factor 0.4)"}
+                "warm_error_dt2": "warm_error + the time step x 2 (safety factor 0.4)",
+                "warm_error_adaptive": "warm_error from the axes' end nodes, lines added where the probes' error is largest",
+                "warm_error_dt2_adaptive": "warm_error_dt2 from the axes' end nodes, lines added where the probes' error is largest"}
 
 
 def _fmt_err(e: dict | None, k: str) -> str:
@@ -235,8 +262,6 @@ def _fmt_err(e: dict | None, k: str) -> str:
 
 
 def write_report() -> str:
-    import numpy as np
-
     recs = {v: json.loads((OUT / f"{v}.json").read_text()) for v in VARIANT_TEXT if (OUT / f"{v}.json").exists()}
     for v, r in recs.items():                  # particle-steps: the work, whatever the machine's load
         if "steps" not in r:                   # written before the records kept their steps: from the plan
@@ -281,11 +306,20 @@ def write_report() -> str:
                 lines.append(f"- `{v}`: {b['work'] / r['work']:.2f} x less work than the baseline (particle-steps), "
                              f"{b['wall_s'] / r['wall_s']:.2f} x less wall time, {sum(b['point_wall_s']) / sum(r['point_wall_s']):.2f} x "
                              f"less core time (the baseline's machine more loaded: the load averages above).")
+                if "refinement" in r:
+                    h = r["refinement"]
+                    n_grid = int(np.prod([len(x) for x in r["axes"].values()]))
+                    lines.append(f"  Refined from {h[0]['points']} to {n_grid} nodes in {len(h)} rounds "
+                                 f"(axes {', '.join(f'{k} {v}' for k, v in r['axes'].items())}); "
+                                 f"{len(r['points']) - n_grid - len(_spec(v).holdout)} probes; the last round's "
+                                 "largest probe errors " + ", ".join(f"{k.split(':')[1]} {100 * x:.1f} %" for k, x in h[-1].items()
+                                                               if k.startswith("max_probe_relative_error:")) + ".")
                 d = r.get("node_difference_from_baseline", {})
                 if d:
                     parts = [f"{k} {100 * v2['median']:.2f} % / {100 * v2['max']:.2f} %" if not k.endswith("_deg") else
                              f"{k} {v2['median']:.2f}° / {v2['max']:.2f}°" for k, v2 in d.items()]
-                    lines.append(f"  Its DEM at the 27 nodes against the baseline's (median / max): {'; '.join(parts)}.")
+                    lines.append(f"  Its DEM at the {r.get('nodes_shared_with_baseline', 27)} nodes it shares with the baseline, "
+                                 f"against the baseline's (median / max): {'; '.join(parts)}.")
             lines.append("")
     sp = OUT / "spin_up.json"
     if sp.exists():
