@@ -93,6 +93,11 @@ def main(argv=None):
         nmpc = NMPC(plant, NMPCSettings(horizon=20, sample_time_s=30.0, solver="sqp"))
         r_n, w_n = run(nmpc, plant, truth, dur, 30.0)
         rows.append(kpi_row("economic NMPC (SQP + qpOASES, N = 20, 30 s)", r_n.kpis, w_n))
+        # the fastest setting (benchmarks/mpc_solve_time.md): one SQP iteration per step, compiled
+        rti = NMPC(plant, NMPCSettings(horizon=20, sample_time_s=30.0, solver="sqp", codegen=True,
+                                       real_time_iteration=True))
+        r_r, w_r = run(rti, plant, truth, dur, 30.0)
+        rows.append(kpi_row("economic NMPC, real-time iteration (SQP + qpOASES + gcc, N = 20, 30 s)", r_r.kpis, w_r))
         P_set = float(np.median(r_n.frame.power_W))
         pi = PowerPI(plant, PISettings(power_setpoint_W=P_set, gain_rad_s_per_W=1e-7, integral_time_s=300.0))
         r_p, w_p = run(pi, plant, truth, dur, 30.0)

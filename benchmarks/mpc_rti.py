@@ -9,6 +9,8 @@ the shifted previous solution; the first step converges). Reported per horizon: 
 ``make_step`` wall time (the first step excluded from median and p95), and the largest setpoint difference
 between the two, as a fraction of critical speed. Repeats are interleaved; the times are medians over them.
 ``--codegen``: the NLP's functions compiled by gcc (NMPCSettings.codegen, with the stage-wise Hessian).
+``--compare-qp``: each solver also with qpOASES on dense matrices (``NMPCSettings.qp_sparse = False``),
+interleaved with the sparse default in the same repeats.
 """
 from __future__ import annotations
 
@@ -37,38 +39,41 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--out", default=None, help="Markdown report (default: print only)")
     ap.add_argument("--codegen", action="store_true", help="compile the NLP's functions with gcc")
+    ap.add_argument("--compare-qp", action="store_true", help="also qpOASES on dense matrices, interleaved")
     a = ap.parse_args(argv)
     plant = standard_plant(analytic_mill_table())
     wc = plant.critical_speed_rad_s
     load0 = machine.load_average()
     rows = []
     for N in a.horizons:
-        res = {False: [], True: []}
+        sparse_modes = (True, False) if a.compare_qp else (True,)
+        res = {(sp, rti): [] for sp in sparse_modes for rti in (False, True)}
         us = {}
         for _ in range(a.repeats):
-            for rti in (False, True):
-                S = NMPCSettings(horizon=N, sample_time_s=DT, solver="sqp", real_time_iteration=rti,
-                                 codegen=a.codegen)
-                t, its, u, (fails, primary), _build = run_ours(plant, S, a.steps)
-                res[rti].append((np.median(t[1:]), np.percentile(t[1:], 95), t.max(), fails, primary,
-                                 float(np.median(its[1:]))))
-                us[rti] = u
-        d = float(np.max(np.abs(us[True] - us[False]))) / wc
-        for rti in (False, True):
-            r = res[rti]
-            name = "SQP + qpOASES" + (" + gcc" if a.codegen else "")
+            for sp in sparse_modes:
+                for rti in (False, True):
+                    S = NMPCSettings(horizon=N, sample_time_s=DT, solver="sqp", real_time_iteration=rti,
+                                     codegen=a.codegen, qp_sparse=sp)
+                    t, its, u, (fails, primary), _build = run_ours(plant, S, a.steps)
+                    res[(sp, rti)].append((np.median(t[1:]), np.percentile(t[1:], 95), t.max(), fails, primary,
+                                           float(np.median(its[1:]))))
+                    us[(sp, rti)] = u
+        for sp, rti in res:
+            r = res[(sp, rti)]
+            d = float(np.max(np.abs(us[(sp, rti)] - us[(True, False)]))) / wc
+            name = "SQP + qpOASES" + ("" if sp else " (dense)") + (" + gcc" if a.codegen else "")
             rows.append((N, f"{name}, real-time iteration" if rti else f"{name}, converged",
                          1e3 * statistics.median(x[0] for x in r), 1e3 * statistics.median(x[1] for x in r),
                          1e3 * max(x[2] for x in r), statistics.median(x[5] for x in r),
-                         max(x[3] for x in r), max(x[4] for x in r), d if rti else None))
+                         max(x[3] for x in r), max(x[4] for x in r), d if (rti or not sp) else None))
             print(rows[-1], flush=True)
     lines = [f"# NMPC: real-time iterations against the converged SQP, {date.today().isoformat()}", "",
              f"Machine: {machine.description()}; load average {load0} at the start, {machine.load_average()} at the end.",
-             f"`python benchmarks/mpc_rti.py --repeats {a.repeats}{' --codegen' if a.codegen else ''}`: {a.steps} closed-loop steps of {DT:g} s per run "
+             f"`python benchmarks/mpc_rti.py --horizons {' '.join(map(str, a.horizons))} --repeats {a.repeats}{' --codegen' if a.codegen else ''}{' --compare-qp' if a.compare_qp else ''}`: {a.steps} closed-loop steps of {DT:g} s per run "
              "(the loop of mpc_solve_time.py), medians over the interleaved repeats; the first step is excluded from "
              "median and p95.", "",
              "| horizon | solver | median ms | p95 ms | max ms | median iterations | failures (after rescue / primary) "
-             "| max setpoint difference to converged [fraction of critical] |",
+             "| max setpoint difference to converged (sparse QP) [fraction of critical] |",
              "|---:|---|---:|---:|---:|---:|---|---:|"]
     for N, name, med, p95, mx, it, f, pf, d in rows:
         lines.append(f"| {N} | {name} | {med:.1f} | {p95:.1f} | {mx:.1f} | {it:g} | {f} / {pf} | "

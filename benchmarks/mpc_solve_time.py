@@ -208,6 +208,10 @@ def main(argv=None):
                ("sqp + QRQP", dict(solver="sqp", qp_solver="qrqp"))]
     if a.codegen:
         options += [("sqp + qpOASES + gcc", dict(solver="sqp", qp_solver="qpoases", codegen=True)),
+                    ("sqp + qpOASES + gcc, real-time iteration",
+                     dict(solver="sqp", qp_solver="qpoases", codegen=True, real_time_iteration=True)),
+                    ("sqp + qpOASES (dense) + gcc, real-time iteration",
+                     dict(solver="sqp", qp_solver="qpoases", codegen=True, real_time_iteration=True, qp_sparse=False)),
                     ("ipopt + gcc", dict(solver="ipopt", codegen=True))]
     rows = []
     for N in horizons:

@@ -67,6 +67,9 @@ class NMPCSettings:
     sample_time_s           s      sample time dt
     solver                  -      "ipopt" (interior point) or "sqp" (CasADi sqpmethod + a QP solver)
     qp_solver               -      "qpoases", "osqp" or "qrqp" (for solver="sqp")
+    qp_sparse               -      qpOASES on sparse matrices (its SQProblem with sparse H and A) instead of
+                                   dense: the same iterates, p95 at N = 20 2.7 against 5.2 ms
+                                   (benchmarks/mpc_qp_sparse.md)
     codegen                 -      compile the NLP's functions to C with gcc -O1, cached on disk
                                    (:func:`codegen_cache_dir`; seconds the first time, then none)
     max_iter                -      iteration budget per step
@@ -90,6 +93,7 @@ class NMPCSettings:
     sample_time_s: float = 30.0
     solver: str = "ipopt"
     qp_solver: str = "qpoases"
+    qp_sparse: bool = True
     codegen: bool = False
     max_iter: int = 100
     max_time_s: float = 1.0
@@ -368,7 +372,9 @@ class NMPC:
                         warm_start_slack_bound_push=1e-6, mu_init=1e-6, mu_strategy="monotone")
             self._solver_warm = ca.nlpsol("nmpc_warm", "ipopt", src, dict(base, ipopt=warm))
         else:
-            qp_opts = {"qpoases": {"printLevel": "none", "error_on_fail": False, "sparse": False},
+            # qpOASES hot-starts each QP from the last one's working set (CasADi's interface); on sparse
+            # matrices the hot start costs less than on the dense 100 x 100 Hessian and 200 x 100 Jacobian
+            qp_opts = {"qpoases": {"printLevel": "none", "error_on_fail": False, "sparse": bool(S.qp_sparse)},
                        "osqp": {"error_on_fail": False, "warm_start_primal": True,
                                 "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 4000}},
                        "qrqp": {"print_iter": False, "print_header": False, "error_on_fail": False}}[S.qp_solver]

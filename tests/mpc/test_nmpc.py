@@ -338,3 +338,23 @@ def test_real_time_iterations_track_the_converged_sqp(plant):
     with pytest.raises(InputError) as e:
         NMPCSettings(real_time_iteration=True, solver="ipopt")
     assert e.value.field == "real_time_iteration"
+
+
+def test_sparse_and_dense_qpoases_give_the_same_setpoints(plant):
+    """qpOASES on sparse or dense matrices solves the same strictly convex QP (the gap penalty makes it
+    convex, docs/mpc.md), whose minimiser is unique: the same setpoints through a hardness step, converged and
+    with real-time iterations, to 1e-9 of critical speed (the QPs' own tolerance; measured 2e-15,
+    benchmarks/mpc_solve_time.md)."""
+    wc = plant.critical_speed_rad_s
+    F = 250 / 3.6
+    for rti in (False, True):
+        kw = dict(max_time_s=NO_TIME_LIMIT_S, horizon=10, solver="sqp", rescue_with_ipopt=False, real_time_iteration=rti)
+        sparse, dense = NMPC(plant, NMPCSettings(qp_sparse=True, **kw)), NMPC(plant, NMPCSettings(qp_sparse=False, **kw))
+        x = np.array([0.80 * wc, plant.charge.holdup_at_filling(0.42), 1.0])
+        for k in range(12):
+            st = {"speed_rad_s": x[0], "ore_holdup_kg": x[1], "hardness": 1.2 if k >= 4 else 1.0, "liner_state": 0.0,
+                  "feed_kg_s": F}
+            u_s, u_d = sparse.make_step(st), dense.make_step(st)
+            assert sparse.last_solve.success and dense.last_solve.success
+            assert u_s == pytest.approx(u_d, abs=1e-9 * wc)
+            x = np.asarray(plant.f_step(x, u_s, [0.0, F], 30.0)).ravel()
