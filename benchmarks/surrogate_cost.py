@@ -305,7 +305,7 @@ def write_report() -> str:
                     continue
                 lines.append(f"- `{v}`: {b['work'] / r['work']:.2f} x less work than the baseline (particle-steps), "
                              f"{b['wall_s'] / r['wall_s']:.2f} x less wall time, {sum(b['point_wall_s']) / sum(r['point_wall_s']):.2f} x "
-                             f"less core time (the baseline's machine more loaded: the load averages above).")
+                             f"less core time (wall and core time depend on the machine's load, the load averages above; the work does not).")
                 if "refinement" in r:
                     h = r["refinement"]
                     n_grid = int(np.prod([len(x) for x in r["axes"].values()]))
