@@ -54,9 +54,10 @@ def _spec(variant: str):
         spec.max_blocks = MAX_BLOCKS
         spec.blocks = MIN_BLOCKS
         spec.block_revolutions = ERROR_BLOCK_REVOLUTIONS
-    if variant == "warm_error_dt2":
-        spec = _spec("warm_error")
-        spec.numerics = {**spec.numerics, "safety_factor": 2 * spec.base_case.numerics.safety_factor}
+    if variant == "warm_error_dt2":            # `milltwin surrogate build --fast`
+        from milltwin.dem.sweep import fast_spec
+
+        spec = fast_spec(_spec("baseline"))
     if variant.endswith("_adaptive"):          # the first and last node of each speed and filling axis only
         spec = _spec(variant[:-len("_adaptive")])
         for k in ("speed_fraction_critical", "filling_fraction"):
@@ -64,22 +65,22 @@ def _spec(variant: str):
     return spec
 
 
-# From the spin-up study (--spin-up-study): after a new speed the power is steady from the first 0.1 rev block
-# after the ramp, the wear rate from 0.4 rev after the change; a thinned charge from 0.4 rev, both outputs. The
-# spin-up is that, and one block more for the thinned charge.
-WARM = {"spin_up_revolutions": 0.4, "ramp_revolutions": 0.1, "thinned_spin_up_revolutions": 0.5}
-# The DEM's noise at a node kept to half the table's hold-out goals (net power median 3 %, wear 10 %), so that
-# the interpolation keeps the other half; blocks of 0.2 rev (about 5 passages of the 24 wave lifters),
-# at least 3 of them for a standard error, at most 8 (1.6 rev, the baseline's whole run).
-TARGETS = {"net_power_W": 0.015, "wear_volume_rate_m3_s": 0.05}
-MIN_BLOCKS, MAX_BLOCKS, ERROR_BLOCK_REVOLUTIONS = 3, 8, 0.2
+# The settings of each lever are the library's (dem.sweep, one place): the warm start's spin-ups (from the spin-up
+# study, --spin-up-study: after a new speed the power is steady from the first 0.1 rev block after the ramp, the
+# wear rate from 0.4 rev; a thinned charge from 0.4 rev, and one block more), the error targets and blocks of
+# ``--fast`` (FAST_TARGET_RELATIVE_SE, FAST_MEASURE), and its time step (warm_error_dt2 is dem.sweep.fast_spec).
+from milltwin.dem.sweep import (FAST_MEASURE, FAST_TARGET_RELATIVE_SE, WARM_RAMP_REVOLUTIONS,  # noqa: E402
+                                WARM_SPIN_UP_REVOLUTIONS, WARM_THINNED_SPIN_UP_REVOLUTIONS)
+
+WARM = {"spin_up_revolutions": WARM_SPIN_UP_REVOLUTIONS, "ramp_revolutions": WARM_RAMP_REVOLUTIONS,
+        "thinned_spin_up_revolutions": WARM_THINNED_SPIN_UP_REVOLUTIONS}
+TARGETS = dict(FAST_TARGET_RELATIVE_SE)
+MIN_BLOCKS, MAX_BLOCKS, ERROR_BLOCK_REVOLUTIONS = (FAST_MEASURE[k] for k in ("blocks", "max_blocks", "block_revolutions"))
+
 # Adaptive placement (*_adaptive): from the axes' end nodes, speed and filling lines are added where a probe's
 # interpolation error is largest over its tolerance (dem.sweep.refine), until every probe is within: the other
 # half of each hold-out goal.
 REFINE_TARGETS = {"net_power_W": 0.015, "wear_volume_rate_m3_s": 0.05}
-# Fidelity (warm_error_dt2): the time step twice the case's (its safety factor doubled), the cheapest setting of
-# the run-time-against-error table (dem/tolerance_table.json: 1.76 x for 0.6 % power and 0.7 % wear on the lab
-# mill); measured on this mill family by its node differences from the baseline and its hold-out errors.
 
 
 def point_steps(spec, rec) -> int:

@@ -2,6 +2,7 @@
 
     milltwin surrogate build SWEEP.toml --out TABLE.npz [--workers N | --scheduler ADDRESS]
                              [--checkpoint DIR] [--refine OUTPUT [OUTPUT ...] --tolerance T [T ...] [--max-points N]] [--quiet]
+                             [--fast]
                              [--overwrite]
     milltwin surrogate show TABLE.npz
     milltwin surrogate eval TABLE.npz --speed S --filling J --liner W [--clamp]
@@ -17,7 +18,8 @@ from pathlib import Path
 def _build(args) -> int:
     from milltwin.millbase.errors import InputError
     from .surrogate import SurrogateTable
-    from .sweep import Checkpoint, SweepFile, holdout_errors, refine, refine_targets, run_points, run_sweep
+    from .sweep import (Checkpoint, SweepFile, check_fast, fast_spec, holdout_errors, refine, refine_targets,
+                        run_points, run_sweep)
 
     import os
 
@@ -41,6 +43,8 @@ def _build(args) -> int:
 
         connect_scheduler(args.scheduler).close()      # before any work: an address that answers nothing
     sweep = SweepFile.read(args.sweep)          # read and checked; nothing run yet
+    if args.fast:
+        check_fast(sweep.base, sweep.engine)
     if args.refine is not None:
         from .sweep import expected_outputs
 
@@ -50,6 +54,8 @@ def _build(args) -> int:
                 raise InputError("--refine", k, f"is not an output of this sweep ({', '.join(names)})")
     sweep.make_campaign(progress=not args.quiet)   # the liner states, when the campaign is still to be made
     spec = sweep.spec()
+    if args.fast:
+        spec = fast_spec(spec)
     if args.refine is None:
         if spec.holdout:        # grid and hold-out points in one pool: no worker idles between the two
             run_points(spec, spec.grid_points() + list(spec.holdout), Checkpoint(ck_dir, spec.hash()),
@@ -141,6 +147,9 @@ def add_cli(subparsers) -> None:
     b.add_argument("--tolerance", type=float, nargs="+",
                    help="relative error the refinement aims for: one for every output, or one per output")
     b.add_argument("--max-points", type=int, default=200, help="largest grid the refinement may make")
+    b.add_argument("--fast", action="store_true",
+                   help="warm starts, blocks until the error targets and twice the time step (dem.sweep.fast_spec; "
+                        "the MSHTS table in 8 min instead of 23 on two workers)")
     b.add_argument("--quiet", action="store_true", help="no progress bars")
     b.add_argument("--overwrite", action="store_true",
                    help="replace an existing table (and its .holdout.csv / .refine.csv) whole; default: refuse it. "

@@ -195,6 +195,54 @@ def check_warm_start(warm: dict, base: MillCase, engine: dict) -> None:
             raise InputError("warm_start.ramp_revolutions", warm["ramp_revolutions"], f"must be <= warm_start.{k} ({warm[k]})")
 
 
+FAST_MEASURE = {"blocks": 3, "block_revolutions": 0.2, "max_blocks": 8}
+"""``--fast``: blocks of 0.2 rev (about five passages of the MSHTS mill's 24 lifter waves), at least 3 for a
+standard error, at most 8 (benchmarks/surrogate_cost.md)."""
+FAST_TARGET_RELATIVE_SE = {"net_power_W": 0.015, "wear_volume_rate_m3_s": 0.05}
+"""``--fast``: the DEM's noise at a node, half the tables' hold-out goals (net power 3 %, wear rate 10 %
+median), so that the interpolation keeps the other half."""
+FAST_TIME_STEP_FACTOR = 2.0
+"""``--fast``: the time step twice the case's (the run-time-against-error table's cheapest setting; on the
+MSHTS sweep net power -0.06 % and wear rate +1.6 % on average over its 27 nodes)."""
+
+
+def check_fast(base: MillCase, engine: dict) -> None:
+    """``--fast`` starts points warm: the builtin engine and a case without mesh walls."""
+    if engine.get("name", "builtin") != "builtin" or base.wall_meshes():
+        raise InputError("--fast", base.name, 'needs [engine] name = "builtin" and a case without mesh walls '
+                         "(its points start warm from their neighbours)")
+
+
+def fast_spec(spec: "SweepSpec") -> "SweepSpec":
+    """The sweep with the settings that built the MSHTS table in 8.1 min instead of 22.8 on two workers, its
+    hold-out errors within their goals (``milltwin surrogate build --fast``; benchmarks/surrogate_cost.md,
+    docs/surrogate.md "A table in minutes"): warm starts with the default spin-ups, blocks until the power's
+    and the wear rate's targets (:data:`FAST_MEASURE`, :data:`FAST_TARGET_RELATIVE_SE`, for the outputs the
+    sweep has), and the time step :data:`FAST_TIME_STEP_FACTOR` times the case's (a given ``time_step_s``,
+    else the safety factor). Check the time step on a new mill family against a build without it."""
+    import copy
+
+    check_fast(spec.base_case, spec.engine)
+    out = copy.copy(spec)
+    out.warm_start = {"spin_up_revolutions": WARM_SPIN_UP_REVOLUTIONS, "ramp_revolutions": WARM_RAMP_REVOLUTIONS,
+                      "thinned_spin_up_revolutions": WARM_THINNED_SPIN_UP_REVOLUTIONS}
+    have = set(expected_outputs(spec.base_case))
+    out.target_relative_se = {k: v for k, v in FAST_TARGET_RELATIVE_SE.items() if k in have}
+    out.blocks, out.block_revolutions, out.max_blocks = (FAST_MEASURE[k] for k in ("blocks", "block_revolutions", "max_blocks"))
+    num = dict(spec.numerics)
+    base = spec.base_case.numerics
+    dt = num.get("time_step_s", base.time_step_s)
+    if dt is not None and dt != "auto":
+        num["time_step_s"] = FAST_TIME_STEP_FACTOR * float(dt)
+    else:
+        sf = FAST_TIME_STEP_FACTOR * float(num.get("safety_factor", base.safety_factor))
+        if sf > 1.0:
+            raise InputError("--fast", sf / FAST_TIME_STEP_FACTOR, "needs a safety factor <= 0.5 to double the time step")
+        num["safety_factor"] = sf
+    out.numerics = num
+    return out
+
+
 @dataclass
 class SweepSpec:
     """A sweep: base case, grid, liner profiles per liner state, per-point numerics and measurement.

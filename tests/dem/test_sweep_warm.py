@@ -155,3 +155,33 @@ def test_a_warm_sweep_on_a_dask_cluster_gives_the_serial_points(tmp_path):
     for p in pts:
         assert viadask[p]["values"] == serial[p]["values"]
         assert viadask[p]["warm_start_from"] == serial[p]["warm_start_from"]
+
+
+def test_fast_doubles_the_time_step_and_starts_warm_with_targets(tmp_path):
+    """``--fast`` (dem.sweep.fast_spec) runs every point at twice the time step the case would choose (the
+    stability limit is a property of the case, so the doubled step is exactly 2 x), warm-started, with the
+    error targets on the outputs the sweep has and the blocks of FAST_MEASURE; the base case is untouched."""
+    from milltwin.dem.simulation import choose_time_step
+    from milltwin.dem.sweep import FAST_MEASURE, FAST_TARGET_RELATIVE_SE, expected_outputs, fast_spec
+
+    spec = _spec(tmp_path, warm=False)
+    fast = fast_spec(spec)
+    p = tuple(map(float, spec.grid_points()[0]))
+    assert choose_time_step(fast.point_case(*p)).dt_s == pytest.approx(2.0 * choose_time_step(spec.point_case(*p)).dt_s,
+                                                                       rel=1e-12)
+    assert fast.warm_start is not None and spec.warm_start is None
+    have = set(expected_outputs(spec.base_case))
+    assert fast.target_relative_se == {k: v for k, v in FAST_TARGET_RELATIVE_SE.items() if k in have}
+    assert (fast.blocks, fast.block_revolutions, fast.max_blocks) == tuple(FAST_MEASURE[k] for k in
+                                                                           ("blocks", "block_revolutions", "max_blocks"))
+    assert fast.hash() != spec.hash()
+
+
+def test_fast_on_liggghts_is_refused_before_anything_runs(tmp_path):
+    p = write_sweep(tmp_path)
+    p.write_text(p.read_text() + '\n[engine]\nname = "liggghts"\ncommand = "true"\n')
+    r = subprocess.run([sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(p), "--out",
+                        str(tmp_path / "t.npz"), "--fast"], capture_output=True, text=True, cwd=REPO)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and "--fast" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "t.npz").exists()
