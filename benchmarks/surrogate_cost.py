@@ -69,39 +69,16 @@ def _spec(variant: str):
 # study, --spin-up-study: after a new speed the power is steady from the first 0.1 rev block after the ramp, the
 # wear rate from 0.4 rev; a thinned charge from 0.4 rev, and one block more), the error targets and blocks of
 # ``--fast`` (FAST_TARGET_RELATIVE_SE, FAST_MEASURE), and its time step (warm_error_dt2 is dem.sweep.fast_spec).
-from milltwin.dem.sweep import (FAST_MEASURE, FAST_TARGET_RELATIVE_SE, WARM_RAMP_REVOLUTIONS,  # noqa: E402
-                                WARM_SPIN_UP_REVOLUTIONS, WARM_THINNED_SPIN_UP_REVOLUTIONS)
+from milltwin.dem.sweep import FAST_MEASURE, FAST_TARGET_RELATIVE_SE, WARM_START_DEFAULTS  # noqa: E402
 
-WARM = {"spin_up_revolutions": WARM_SPIN_UP_REVOLUTIONS, "ramp_revolutions": WARM_RAMP_REVOLUTIONS,
-        "thinned_spin_up_revolutions": WARM_THINNED_SPIN_UP_REVOLUTIONS}
+WARM = dict(WARM_START_DEFAULTS)
 TARGETS = dict(FAST_TARGET_RELATIVE_SE)
 MIN_BLOCKS, MAX_BLOCKS, ERROR_BLOCK_REVOLUTIONS = (FAST_MEASURE[k] for k in ("blocks", "max_blocks", "block_revolutions"))
 
 # Adaptive placement (*_adaptive): from the axes' end nodes, speed and filling lines are added where a probe's
 # interpolation error is largest over its tolerance (dem.sweep.refine), until every probe is within: the other
-# half of each hold-out goal.
-REFINE_TARGETS = {"net_power_W": 0.015, "wear_volume_rate_m3_s": 0.05}
-
-
-def point_steps(spec, rec) -> int:
-    """The time steps a point ran (its record's ``steps``; for records without it, from the plan the sweep
-    follows: settling and spin-up from rest, or the warm spin-up, then its blocks)."""
-    if "steps" in rec:
-        return int(rec["steps"])
-    from milltwin.dem.simulation import TimeStep, choose_time_step, plan_run
-
-    case = spec.point_case(*rec["point"])
-    dt = rec["dt_s"] if "dt_s" in rec else choose_time_step(case).dt_s
-    period = 2 * math.pi / case.speed_rad_s
-    n_block = max(1, int(round(spec.block_revolutions * period / dt)))
-    blocks = rec.get("blocks", spec.blocks)
-    src = rec.get("warm_start_from")
-    if src is None:
-        plan = plan_run(case, time_step=TimeStep(dt, dt, dt, 0.0, 0.0, False))
-        return plan.settle_steps + plan.spin_up_steps + blocks * n_block
-    thinned = src[1] > rec["point"][1] + 1e-12
-    spin = spec.warm_start["thinned_spin_up_revolutions" if thinned else "spin_up_revolutions"]
-    return int(round(spin * period / dt)) + blocks * n_block
+# half of each hold-out goal (the DEM's noise has the first half: the error targets).
+REFINE_TARGETS = dict(FAST_TARGET_RELATIVE_SE)
 
 
 def _errors(table, records) -> dict:
@@ -121,9 +98,7 @@ def _errors(table, records) -> dict:
 def compare_with_baseline(variant: str, rec: dict, base: dict) -> dict:
     """The variant's table at the baseline's hold-out DEM points, and its DEM at the nodes against the
     baseline's (median / max), from the two variants' JSON records."""
-    from milltwin.dem.sweep import table_from_records
-
-    from milltwin.dem.sweep import grid_points
+    from milltwin.dem.sweep import grid_points, table_from_records
 
     spec = _spec(variant)
     axes = {k: np.asarray(v, float) for k, v in rec["axes"].items()} if "axes" in rec else spec.axes
@@ -144,14 +119,13 @@ def compare_with_baseline(variant: str, rec: dict, base: dict) -> dict:
     return out
 
 
-def run_variant(variant: str, workers: int, grid_wall_s: float | None = None) -> dict:
-    """Build the variant's table from an empty checkpoint (``grid_wall_s``: the baseline's grid finished
-    before, in that many seconds; only its hold-out points are run now, and the wall is the sum)."""
+def run_variant(variant: str, workers: int) -> dict:
+    """Build the variant's table from an empty checkpoint and write its JSON record."""
     from milltwin.dem.sweep import Checkpoint, grid_points, refine, run_points, run_sweep, table_from_records
 
     spec = _spec(variant)
     ck_dir = WORK / f"{variant}.checkpoint"
-    if ck_dir.exists() and grid_wall_s is None:
+    if ck_dir.exists():
         shutil.rmtree(ck_dir)                  # from empty: the cost of the whole table
     loads = [machine.load_average()]
     t0 = time.perf_counter()
@@ -166,7 +140,7 @@ def run_variant(variant: str, workers: int, grid_wall_s: float | None = None) ->
         recs = run_points(spec, spec.grid_points() + list(spec.holdout), Checkpoint(ck_dir, spec.hash()),
                           workers=workers, progress=True)
         table = table_from_records(spec, recs)
-    wall = time.perf_counter() - t0 + (grid_wall_s or 0.0)
+    wall = time.perf_counter() - t0
     loads.append(machine.load_average())
     ck = Checkpoint(ck_dir, spec.hash())
     axes = {k: np.asarray(v, float) for k, v in table.axes.items()}
@@ -181,7 +155,7 @@ def run_variant(variant: str, workers: int, grid_wall_s: float | None = None) ->
            "finished_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": wall,
            "point_wall_s": [r["wall_s"] for r in points], "points": [r["point"] for r in points],
            "n_particles": [r["n_particles"] for r in points],
-           "steps": [point_steps(spec, r) for r in points],
+           "steps": [int(r["steps"]) for r in points],
            "blocks": [r.get("blocks", spec.blocks) for r in points],
            "warm_start_from": [r.get("warm_start_from") for r in points],
            "holdout_errors_own": _errors(table, hold),
@@ -265,10 +239,6 @@ def _fmt_err(e: dict | None, k: str) -> str:
 def write_report() -> str:
     recs = {v: json.loads((OUT / f"{v}.json").read_text()) for v in VARIANT_TEXT if (OUT / f"{v}.json").exists()}
     for v, r in recs.items():                  # particle-steps: the work, whatever the machine's load
-        if "steps" not in r:                   # written before the records kept their steps: from the plan
-            spec = _spec(v)
-            r["steps"] = [point_steps(spec, {"point": p, "blocks": b, "warm_start_from": f})
-                          for p, b, f in zip(r["points"], r["blocks"], r["warm_start_from"])]
         r["work"] = float(sum(n * k for n, k in zip(r["n_particles"], r["steps"])))
         if v != "baseline" and "baseline" in recs:
             r.update(compare_with_baseline(v, r, recs["baseline"]))
@@ -362,8 +332,6 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variant", choices=tuple(VARIANT_TEXT))
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--grid-wall-s", type=float, help="baseline only: its grid finished in this many seconds; "
-                    "run the hold-out points and add their time")
     ap.add_argument("--spin-up-study", action="store_true", help="power against the time since a warm start's change")
     ap.add_argument("--quick", action="store_true", help="with --spin-up-study: a few hundredths of a revolution")
     ap.add_argument("--only", nargs="+", help="with --spin-up-study: these changes only (by the start of their name)")
@@ -384,7 +352,7 @@ def main(argv=None) -> int:
         path.write_text(json.dumps(rec, indent=1))
         print(json.dumps({k: v["wall_s"] for k, v in rec["targets"].items()}, indent=1))
     if a.variant:
-        rec = run_variant(a.variant, a.workers, a.grid_wall_s)
+        rec = run_variant(a.variant, a.workers)
         print(json.dumps({k: rec[k] for k in ("variant", "wall_s", "load_average", "holdout_errors_own")}, indent=1))
     return 0
 

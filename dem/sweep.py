@@ -170,6 +170,8 @@ def mill_meta(case: MillCase, profile: LinerProfile | None = None, backing_radiu
 WARM_SPIN_UP_REVOLUTIONS = 0.4
 WARM_RAMP_REVOLUTIONS = 0.1
 WARM_THINNED_SPIN_UP_REVOLUTIONS = 0.5
+WARM_START_DEFAULTS = {"spin_up_revolutions": WARM_SPIN_UP_REVOLUTIONS, "ramp_revolutions": WARM_RAMP_REVOLUTIONS,
+                       "thinned_spin_up_revolutions": WARM_THINNED_SPIN_UP_REVOLUTIONS}
 
 
 def check_run_length(base: MillCase, blocks: int, max_blocks, targets: dict) -> None:
@@ -207,10 +209,11 @@ MSHTS sweep net power -0.06 % and wear rate +1.6 % on average over its 27 nodes)
 
 
 def check_fast(base: MillCase, engine: dict) -> None:
-    """``--fast`` starts points warm: the builtin engine and a case without mesh walls."""
-    if engine.get("name", "builtin") != "builtin" or base.wall_meshes():
-        raise InputError("--fast", base.name, 'needs [engine] name = "builtin" and a case without mesh walls '
-                         "(its points start warm from their neighbours)")
+    """``--fast`` starts points warm: what :func:`check_warm_start` asks, named as ``--fast``."""
+    try:
+        check_warm_start(WARM_START_DEFAULTS, base, engine)
+    except InputError as e:
+        raise InputError("--fast", e.value, f"{e.allowed} (its points start warm from their neighbours)") from None
 
 
 def fast_spec(spec: "SweepSpec") -> "SweepSpec":
@@ -224,15 +227,16 @@ def fast_spec(spec: "SweepSpec") -> "SweepSpec":
 
     check_fast(spec.base_case, spec.engine)
     out = copy.copy(spec)
-    out.warm_start = {"spin_up_revolutions": WARM_SPIN_UP_REVOLUTIONS, "ramp_revolutions": WARM_RAMP_REVOLUTIONS,
-                      "thinned_spin_up_revolutions": WARM_THINNED_SPIN_UP_REVOLUTIONS}
+    out.warm_start = dict(WARM_START_DEFAULTS)
     have = set(expected_outputs(spec.base_case))
     out.target_relative_se = {k: v for k, v in FAST_TARGET_RELATIVE_SE.items() if k in have}
-    out.blocks, out.block_revolutions, out.max_blocks = (FAST_MEASURE[k] for k in ("blocks", "block_revolutions", "max_blocks"))
+    out.blocks = FAST_MEASURE["blocks"]
+    out.block_revolutions = FAST_MEASURE["block_revolutions"]
+    out.max_blocks = FAST_MEASURE["max_blocks"]
     num = dict(spec.numerics)
     base = spec.base_case.numerics
-    dt = num.get("time_step_s", base.time_step_s)
-    if dt is not None and dt != "auto":
+    dt = num.get("time_step_s", base.time_step_s)          # None: automatic (a sweep's "auto" is read as None)
+    if dt is not None:
         num["time_step_s"] = FAST_TIME_STEP_FACTOR * float(dt)
     else:
         sf = FAST_TIME_STEP_FACTOR * float(num.get("safety_factor", base.safety_factor))
@@ -1346,20 +1350,18 @@ def holdout_errors(table: SurrogateTable, records: list) -> "pandas.DataFrame":
 def refine_targets(output, tolerance=None) -> dict:
     """``{output: relative tolerance}`` from one output name and its tolerance, a list of names with one
     tolerance for all or one each, or a mapping already. Raises InputError for a tolerance outside (0, 1)."""
+    names = list(output) if not isinstance(output, str) else [output]
+    if not names:
+        raise InputError("--refine", [], "name at least one output")
     if isinstance(output, dict):
         targets = {str(k): float(v) for k, v in output.items()}
     else:
-        names = [output] if isinstance(output, str) else list(output)
-        if not names:
-            raise InputError("--refine", [], "name at least one output")
-        tols = tolerance if isinstance(tolerance, (list, tuple)) else [tolerance] * len(names)
-        if len(tols) == 1 and len(names) > 1:
-            tols = list(tols) * len(names)
+        tols = list(tolerance) if isinstance(tolerance, (list, tuple)) else [tolerance]
+        if len(tols) == 1:                          # one tolerance for every output
+            tols = tols * len(names)
         if len(tols) != len(names):
-            raise InputError("--tolerance", list(tols), f"give one tolerance, or one per output ({len(names)})")
+            raise InputError("--tolerance", tols, f"give one tolerance, or one per output ({len(names)})")
         targets = dict(zip(names, (float(t) if t is not None else math.nan for t in tols)))
-    if not targets:
-        raise InputError("--refine", [], "name at least one output")
     for k, t in targets.items():
         if not 0 < t < 1:
             raise InputError("--tolerance", t, f"must be a relative error in (0, 1) (for {k})")

@@ -68,8 +68,9 @@ class NMPCSettings:
     solver                  -      "ipopt" (interior point) or "sqp" (CasADi sqpmethod + a QP solver)
     qp_solver               -      "qpoases", "osqp" or "qrqp" (for solver="sqp")
     qp_sparse               -      qpOASES on sparse matrices (its SQProblem with sparse H and A) instead of
-                                   dense: the same iterates, p95 at N = 20 2.7 against 5.2 ms
-                                   (benchmarks/mpc_qp_sparse.md)
+                                   dense: the same iterates; with real-time iterations at N = 20 p95 2.8
+                                   against 4.9 ms (benchmarks/mpc_solve_time.md), converged no clear
+                                   difference (benchmarks/mpc_qp_sparse.md)
     codegen                 -      compile the NLP's functions to C with gcc -O1, cached on disk
                                    (:func:`codegen_cache_dir`; seconds the first time, then none)
     max_iter                -      iteration budget per step
@@ -373,7 +374,7 @@ class NMPC:
             self._solver_warm = ca.nlpsol("nmpc_warm", "ipopt", src, dict(base, ipopt=warm))
         else:
             # qpOASES hot-starts each QP from the last one's working set (CasADi's interface); on sparse
-            # matrices the hot start costs less than on the dense 100 x 100 Hessian and 200 x 100 Jacobian
+            # matrices (6 % of the entries at N = 20) the one QP of a real-time iteration costs less
             qp_opts = {"qpoases": {"printLevel": "none", "error_on_fail": False, "sparse": bool(S.qp_sparse)},
                        "osqp": {"error_on_fail": False, "warm_start_primal": True,
                                 "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 4000}},

@@ -343,8 +343,9 @@ def test_real_time_iterations_track_the_converged_sqp(plant):
 def test_sparse_and_dense_qpoases_give_the_same_setpoints(plant):
     """qpOASES on sparse or dense matrices solves the same strictly convex QP (the gap penalty makes it
     convex, docs/mpc.md), whose minimiser is unique: the same setpoints through a hardness step, converged and
-    with real-time iterations, to 1e-9 of critical speed (the QPs' own tolerance; measured 2e-15,
-    benchmarks/mpc_solve_time.md)."""
+    with real-time iterations. 1e-9 of critical speed bounds the round-off of two factorisations of the same
+    QP carried through 12 steps, far below the SQP's tolerance (1e-6); measured 2e-16
+    (benchmarks/mpc_qp_sparse.md)."""
     wc = plant.critical_speed_rad_s
     F = 250 / 3.6
     for rti in (False, True):
