@@ -119,6 +119,37 @@ N_DIAG = 6
 COPLANAR_COS = 0.984807753012208
 
 
+# atan(t) on [0, 1] as t P(t^2), P of degree 6: the minimax fit (Lawson's iteration on 40,000 nodes) of
+# seven odd coefficients; largest error 2.5e-7 rad (tests/dem/test_kernels_math.py checks it against
+# math.atan2 on a dense grid). The liner scan takes an angle per particle only to find its angular bin,
+# whose margin is far wider than this (Simulation adds ATAN2_FAST_MAX_ERROR to it anyway), and libm's
+# atan2 cost 22 ns a call there, 8 % of a lab-mill step
+ATAN_COEFFS = (0.9999961115578357, -0.3331736807131625, 0.19807815673030602, -0.13233342407567472,
+               0.07962367670052692, -0.03360422334079878, 0.006811793921975701)
+ATAN2_FAST_MAX_ERROR = 2.5e-7
+
+
+@njit(cache=True, inline="always", error_model="numpy", nogil=True)
+def _atan2_fast(y, x):
+    """atan2(y, x) [rad] in [-pi, pi], within ATAN2_FAST_MAX_ERROR; 0 at the origin. Octant reduction
+    to t = min(|x|, |y|) / max(|x|, |y|) in [0, 1], then ``ATAN_COEFFS``."""
+    ax = abs(x)
+    ay = abs(y)
+    mx = max(ax, ay)
+    mn = min(ax, ay)
+    t = mn / mx if mx > 0.0 else 0.0
+    s = t * t
+    c0, c1, c2, c3, c4, c5, c6 = ATAN_COEFFS
+    a = t * (c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * (c5 + s * c6))))))
+    if ay > ax:
+        a = 0.5 * math.pi - a
+    if x < 0.0:
+        a = math.pi - a
+    if y < 0.0:
+        a = -a
+    return a
+
+
 @njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _min_image(dz, length, half):
     """Axial separation [m] folded into [-L/2, L/2] (periodic slice; positions are kept in [0, L))."""
@@ -174,18 +205,21 @@ def _cell(i, pos, box_half, cell_size, ncx, ncy, ncz):
 
 @njit(cache=True, inline="always", error_model="numpy", nogil=True)
 def _scan_items(i, xi, yi, zi, ri, q0, q1, pos, radius, length, half, skin, cell_items, out_j, k, cap):
+    """Count the j > i of ``cell_items[q0:q1]`` closer than r_i + r_j + skin, writing them into
+    ``out_j[k:]`` while below ``cap``. Without a branch on either test (whether j > i and whether it is
+    close are each a coin toss here; as branches they cost 10 % of the build): every item is written at the
+    next free place, which the next item overwrites unless this one counted. (The test k < cap is taken
+    alike for nearly every item.)"""
+    ii = np.uint64(i)
     for q in range(q0, q1):
-        j = cell_items[q]
-        if j <= i:
-            continue
+        j = np.uint64(cell_items[q])
         dx = xi - pos[j, 0]
         dy = yi - pos[j, 1]
         dz = _min_image(zi - pos[j, 2], length, half)
         cut = ri + radius[j] + skin
-        if dx * dx + dy * dy + dz * dz < cut * cut:
-            if k < cap:
-                out_j[k] = j
-            k += 1
+        if k < cap:
+            out_j[k] = j
+        k += 1 if (dx * dx + dy * dy + dz * dz < cut * cut) & (j > ii) else 0
     return k
 
 
@@ -764,6 +798,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
     st = math.sin(theta)
     nbins = bin_start.shape[0] - 1
     two_pi = 2.0 * math.pi
+    bin_scale = nbins / two_pi
     nslots = wall_seg.shape[1]
     nseg = seg_a.shape[0]
     for i_ in range(lo, hi):
@@ -783,10 +818,10 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
         # position in the drum frame (rotate by -theta)
         px = ct * xi + st * yi
         py = -st * xi + ct * yi
-        phi = math.atan2(py, px)
+        phi = _atan2_fast(py, px)
         if phi < 0.0:
             phi += two_pi
-        b = int(phi / two_pi * nbins)
+        b = int(phi * bin_scale)
         if b >= nbins:
             b = nbins - 1
         # 1. candidate contacts with the segments of this angular bin
@@ -938,7 +973,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
                 seg_w[2, sidx] += -(fdx * seg_n[sidx, 0] + fdy * seg_n[sidx, 1]) * dt
                 seg_w[3, sidx] += (fdx * seg_n[sidx, 1] - fdy * seg_n[sidx, 0]) * dt
             nwb = angle_wear.shape[1]
-            wb = int((math.atan2(qlx, -qly) + math.pi) / (2.0 * math.pi) * nwb)
+            wb = int((_atan2_fast(qlx, -qly) + math.pi) / (2.0 * math.pi) * nwb)
             if wb >= nwb:
                 wb = nwb - 1
             angle_wear[0, wb] += p_sh * dt

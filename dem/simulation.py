@@ -399,7 +399,8 @@ class Simulation:
         # comes within its reach
         self.r_inner_min = profile.min_radius_m() if self.case.liner_walls == "polyline" else math.inf
         rmax_p = float(self.radius.max())
-        margin = 1.05 * math.asin(min(1.0, rmax_p / max(self.r_inner_min - rmax_p, 1e-12)))
+        # (the kernel finds a particle's bin from an approximate angle: its error widens the margin)
+        margin = 1.05 * math.asin(min(1.0, rmax_p / max(self.r_inner_min - rmax_p, 1e-12))) + K.ATAN2_FAST_MAX_ERROR
         nbins = max(64, profile.n_segments)
         self.bin_start, self.bin_items = K.bin_segments(self.seg_a, self.seg_b, nbins, margin)
         # per bin, a lower bound of the distance from the axis to its segments (the kernel skips the bin's
