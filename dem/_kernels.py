@@ -806,8 +806,11 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
         xi = pos[i, 0]
         yi = pos[i, 1]
         ri = radius[i]
-        rr = math.sqrt(xi * xi + yi * yi)
-        if rr < r_inner_min - ri:
+        # inside every part of the liner: compared squared, the square root only for the others (3-5 %
+        # of a lab-mill step)
+        rr2 = xi * xi + yi * yi
+        rin = r_inner_min - ri
+        if rin > 0.0 and rr2 < rin * rin:
             if wall_seg[i, 0] != -1:           # (slots fill from the first: all free when it is)
                 for s in range(nslots):
                     if wall_seg[i, s] >= 0 and nh > H_ET:
@@ -815,6 +818,7 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
                                           wall_hist[i, s, H_ET], mass[i], cls[i])
                     wall_seg[i, s] = -1
             continue
+        rr = math.sqrt(rr2)
         # position in the drum frame (rotate by -theta)
         px = ct * xi + st * yi
         py = -st * xi + ct * yi
@@ -824,28 +828,30 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
         b = int(phi * bin_scale)
         if b >= nbins:
             b = nbins - 1
+        bu = np.uint64(b)                  # (unsigned indices below: no wrap-around tests in the scan)
         # 1. candidate contacts with the segments of this angular bin
         nc = 0
-        if rr < bin_rmin[b] - ri:
+        if rr < bin_rmin[bu] - ri:
             # no segment of the bin comes within r of the centre (``bin_rmin``: a lower bound of the
             # distance from the axis to the bin's segments): nothing to test, as for nc = 0
             n_scan = 0
         else:
-            n_scan = bin_start[b + 1] - bin_start[b]
-        for q in range(bin_start[b], bin_start[b] + n_scan):
-            sidx = bin_items[q]
-            ax = seg_a[sidx, 0]
-            ay = seg_a[sidx, 1]
-            snx = seg_n[sidx, 0]
-            sny = seg_n[sidx, 1]
+            n_scan = bin_start[bu + np.uint64(1)] - bin_start[bu]
+        for q in range(bin_start[bu], bin_start[bu] + n_scan):
+            sidx = bin_items[np.uint64(q)]
+            su = np.uint64(sidx)
+            ax = seg_a[su, 0]
+            ay = seg_a[su, 1]
+            snx = seg_n[su, 0]
+            sny = seg_n[su, 1]
             dist = (px - ax) * snx + (py - ay) * sny         # signed, positive on the free side
             # neither the face nor its end corner (on the face's line, so at least |dist| away) can
             # be within r; the 1e-9 m keeps this test conservative against round-off
             if dist >= ri + 1e-9 or dist <= -ri - 1e-9:
                 continue
-            ex = seg_b[sidx, 0] - ax
-            ey = seg_b[sidx, 1] - ay
-            L = seg_len[sidx]
+            ex = seg_b[su, 0] - ax
+            ey = seg_b[su, 1] - ay
+            L = seg_len[su]
             t = ((px - ax) * ex + (py - ay) * ey) / (L * L)
             if t > 0.0 and t < 1.0:
                 # a face acts only on centres on its free side: behind it the overlap would be >= r,
@@ -869,8 +875,8 @@ def _liner_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, 
                     nxt = 0
                 if not vertex_convex[nxt]:
                     continue
-                bx = seg_b[sidx, 0]
-                by = seg_b[sidx, 1]
+                bx = seg_b[su, 0]
+                by = seg_b[su, 1]
                 ex2 = seg_b[nxt, 0] - bx
                 ey2 = seg_b[nxt, 1] - by
                 if (px - bx) * ex2 + (py - by) * ey2 > 0.0:
