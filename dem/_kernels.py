@@ -56,9 +56,11 @@ Bodies = namedtuple("Bodies", "pos vel omg force torque radius mass inertia inv_
 """Per particle: position [m] (n, 3), velocity [m/s], angular velocity [rad/s], force [N], torque [N m],
 radius [m], mass [kg], moment of inertia [kg m^2], 1 / mass, 1 / inertia, material row, size class, pair
 type (0 ball, 1 rock), periodic images crossed in z, position at the last neighbour-list build [m]."""
-ContactLaw = namedtuple("ContactLaw", "law ystar gstar kn_lin kt_lin gcoef mu mu_r liner_mat")
+ContactLaw = namedtuple("ContactLaw", "law ystar gstar kn_lin kt_lin gcoef mu mu_r liner_mat one_mat")
 """The contact law and its pair tables (``dem.contact``): law code, effective Young's and shear moduli
-[Pa], linear stiffnesses [N/m], damping coefficients, sliding and rolling friction, the liner's material row."""
+[Pa], linear stiffnesses [N/m], damping coefficients, sliding and rolling friction, the liner's material row. ``one_mat``: the
+material of every particle when they share one (the pair loop then reads its constants once instead of
+six table entries per contact), else -1."""
 LinerArrays = namedtuple("LinerArrays", "seg_a seg_b seg_n seg_len vertex_convex bin_start bin_items bin_rmin "
                                         "r_inner_min finnie_k")
 """The liner polyline in the drum frame: segment ends [m], inward normals, lengths [m], convex vertices,
@@ -554,7 +556,7 @@ G_OUT = 16     # rows of the contact results
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt):
+def _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt, uniform, y0, g0, cn0, ct0, mu0, mur0):
     """Particle–particle contacts ``0:m`` from the gathered columns of ``g_in`` (flat, row r of contact c
     at r * G_ROW + c: a constant row length lets the compiler see that the rows do not overlap, which
     it cannot for a 2D array with run-time strides; rows: separation i - j
@@ -596,14 +598,20 @@ def _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt):
         mj_ = g_in[6 * G_ROW + c]
         rstar = ri * rj / rsum
         mstar = mi_ * mj_ / (mi_ + mj_)
-        mur = g_in[24 * G_ROW + c]
+        # (``uniform``: every contact of one material pair, whose constants come as scalars; the rows
+        # 19-24 are then not gathered)
+        mur = mur0 if uniform else g_in[24 * G_ROW + c]
+        ys = y0 if uniform else g_in[19 * G_ROW + c]
+        gs = g0 if uniform else g_in[20 * G_ROW + c]
+        cn = cn0 if uniform else g_in[21 * G_ROW + c]
+        ct = ct0 if uniform else g_in[22 * G_ROW + c]
+        mus = mu0 if uniform else g_in[23 * G_ROW + c]
         ii_ = g_in[25 * G_ROW + c]
         ij_ = g_in[26 * G_ROW + c]
         ieff = ii_ * ij_ / (ii_ + ij_) if mur > 0.0 else 0.0
         fn, fx, fy, fz, trx, try_, trz, e_c, p_sh, p_dm, ftv, h0, h1, h2 = _contact(
             law, delta, nx, ny, nz, vrx, vry, vrz, wix - wjx, wiy - wjy, wiz - wjz,
-            rstar, mstar, g_in[19 * G_ROW + c], g_in[20 * G_ROW + c], kn_lin, kt_lin, g_in[21 * G_ROW + c], g_in[22 * G_ROW + c],
-            g_in[23 * G_ROW + c], mur, ieff, dt, g_in[16 * G_ROW + c], g_in[17 * G_ROW + c], g_in[18 * G_ROW + c])
+            rstar, mstar, ys, gs, kn_lin, kt_lin, cn, ct, mus, mur, ieff, dt, g_in[16 * G_ROW + c], g_in[17 * G_ROW + c], g_in[18 * G_ROW + c])
         # torque of the tangential force: (-ai n) x F on i, (aj n) x (-F) on j
         tx = ny * fz - nz * fy
         ty = nz * fx - nx * fz
@@ -629,8 +637,8 @@ def _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt):
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length, nb_start, nb_j, nb_hist,
-                 law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, dt, want_energy, spec, class_spec, spec_par,
-                 F, C, cand, g_in, g_out):
+                 law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, one_mat, dt, want_energy, spec, class_spec,
+                 spec_par, F, C, cand, g_in, g_out):
     """Particle–particle forces of the rows ``lo:hi`` of the half list, added to the block's buffers
     ``F`` (force, torque) and ``C`` (contacts); returns (contacts, largest overlap / smaller radius,
     elastic energy). A function of its own, not inlined, so that the compiler allocates the registers of
@@ -645,6 +653,14 @@ def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, l
     made in the same order, so the result is the same bit for bit."""
     half = 0.5 * length
     nh = nb_hist.shape[1]
+    uniform = one_mat >= 0
+    om = np.uint64(max(one_mat, 0))
+    y0 = ystar[om, om]
+    g0 = gstar[om, om]
+    cn0 = gcoef[0, om, om]
+    ct0 = gcoef[1, om, om]
+    mu0 = mu[om, om]
+    mur0 = mu_r[om, om]
     max_ov = 0.0
     n_pp = 0
     e_el = 0.0
@@ -722,15 +738,16 @@ def _pair_forces(lo, hi, pos, vel, omg, radius, mass, inertia, mat, kind, cls, l
             g_in[16 * G_ROW + c] = nb_hist[k, 0]
             g_in[17 * G_ROW + c] = nb_hist[k, 1]
             g_in[18 * G_ROW + c] = nb_hist[k, 2]
-            g_in[19 * G_ROW + c] = ystar[mi, mj]
-            g_in[20 * G_ROW + c] = gstar[mi, mj]
-            g_in[21 * G_ROW + c] = gcoef[0, mi, mj]
-            g_in[22 * G_ROW + c] = gcoef[1, mi, mj]
-            g_in[23 * G_ROW + c] = mu[mi, mj]
-            g_in[24 * G_ROW + c] = mu_r[mi, mj]
+            if not uniform:
+                g_in[19 * G_ROW + c] = ystar[mi, mj]
+                g_in[20 * G_ROW + c] = gstar[mi, mj]
+                g_in[21 * G_ROW + c] = gcoef[0, mi, mj]
+                g_in[22 * G_ROW + c] = gcoef[1, mi, mj]
+                g_in[23 * G_ROW + c] = mu[mi, mj]
+                g_in[24 * G_ROW + c] = mu_r[mi, mj]
             g_in[25 * G_ROW + c] = inertia[i]
             g_in[26 * G_ROW + c] = inertia[j]
-        _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt)
+        _pair_batch(m, g_in, g_out, law, kn_lin, kt_lin, dt, uniform, y0, g0, cn0, ct0, mu0, mur0)
         for c in range(m):
             k = np.uint64(cand[0, c])
             i = np.uint64(cand[1, c])
@@ -1265,7 +1282,7 @@ def compute_forces(bodies, contact, liner, pairs, walls, tallies, scratch, mk, l
     the spectra of finished contacts by pair type (``kind``: 0 ball, 1 rock) and by size class.
     """
     pos, vel, omg, force, torque, radius, mass, inertia, inv_mass, inv_inertia, mat, cls, kind, zimage, pos_ref = bodies
-    law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, liner_mat = contact
+    law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, liner_mat, one_mat = contact
     seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin, r_inner_min, finnie_k = liner
     nb_start, nb_j, nb_hist = pairs
     wall_seg, wall_hist, wall_hist_new = walls
@@ -1298,7 +1315,7 @@ def compute_forces(bodies, contact, liner, pairs, walls, tallies, scratch, mk, l
             # ---------------- particle–particle ----------------
             npp, mo, ee = _pair_forces(a, b, pos, vel, omg, radius, mass, inertia, mat, kind, cls, length,
                                        nb_start, nb_j, nb_hist, law, ystar, gstar, kn_lin, kt_lin, gcoef, mu,
-                                       mu_r, dt, want_energy, spec, class_spec, spec_par, F, C, scr_c[th], scr_gin[th], scr_gout[th])
+                                       mu_r, one_mat, dt, want_energy, spec, class_spec, spec_par, F, C, scr_c[th], scr_gin[th], scr_gout[th])
             n_pp += npp
             if mo > max_ov:
                 max_ov = mo
@@ -1669,7 +1686,7 @@ def run_steps(nsteps, step0, dt, length, gravity, box_half, skin, cell_size, bod
     The forces in ``force``/``torque`` on entry must belong to the current positions.
     """
     pos, vel, omg, force, torque, radius, mass, inertia, inv_mass, inv_inertia, mat, cls, kind, zimage, pos_ref = bodies
-    law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, liner_mat = contact
+    law, ystar, gstar, kn_lin, kt_lin, gcoef, mu, mu_r, liner_mat, one_mat = contact
     seg_a, seg_b, seg_n, seg_len, vertex_convex, bin_start, bin_items, bin_rmin, r_inner_min, finnie_k = liner
     nb_start, nb_j, nb_hist = pairs
     nb_start_b, nb_j_b, nb_hist_b, cell_of, cell_count, cell_first, cell_items = build

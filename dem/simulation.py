@@ -538,12 +538,18 @@ class Simulation:
         finally:
             self._restore_order()
 
+    @property
+    def one_mat(self) -> int:
+        """The material every particle is made of, or -1 when they differ (``dem._kernels.ContactLaw``)."""
+        m = self.mat
+        return int(m[0]) if m.shape[0] and bool(np.all(m == m[0])) else -1
+
     def _groups(self):
         """The arrays the kernels read and write, as their named groups (``dem._kernels.Bodies`` ...)."""
         return (K.Bodies(self.pos, self.vel, self.omg, self.force, self.torque, self.radius, self.mass, self.inertia,
                          self.inv_mass, self.inv_inertia, self.mat, self.classes, self.kind, self.zimage, self.pos_ref),
                 K.ContactLaw(self.law, self.ystar, self.gstar, self.kn_lin, self.kt_lin, self.gcoef, self.mu, self.mu_r,
-                             self.liner_mat),
+                             self.liner_mat, self.one_mat),
                 K.LinerArrays(self.seg_a, self.seg_b, self.seg_n, self.seg_len, self.vertex_convex, self.bin_start,
                               self.bin_items, self.bin_rmin, self.r_inner_min, self.finnie_k),
                 K.Pairs(self.nb_start, self.nb_j, self.nb_hist),

@@ -105,7 +105,7 @@ def test_vectorised_batch_equals_one_contact_at_a_time(law):
     g[rows(24)] = rng.choice([0.0, 0.05], m)
     g[rows(25)], g[rows(26)] = 0.4 * g[rows(5)] * ri ** 2, 0.4 * g[rows(6)] * rj ** 2
     a, b = np.full(K.G_OUT * R, np.nan), np.full(K.G_OUT * R, np.nan)
-    K._pair_batch(m, g, a, law, 1e6, 2.9e5, 2.4e-5)
+    K._pair_batch(m, g, a, law, 1e6, 2.9e5, 2.4e-5, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     _one_at_a_time(m, g, b, law, 1e6, 2.9e5, 2.4e-5)
     got, want = a.reshape(K.G_OUT, R)[:, :m], b.reshape(K.G_OUT, R)[:, :m]
     assert np.all(np.isfinite(want))
@@ -118,3 +118,23 @@ def test_vectorised_batch_equals_one_contact_at_a_time(law):
     # above them); a sticking one lies below the limit by far more than that
     on = np.isclose(ft, mu * np.abs(fn), rtol=1e-9)
     assert on.any() and (~on).any()
+
+
+def test_one_material_path_equals_the_table_path():
+    """A charge of one material takes the pair loop's constant path (``ContactLaw.one_mat``); forced onto the
+    per-contact table path, the same small mill gives the same trajectory bit for bit (the same numbers
+    reach the same arithmetic)."""
+    from dem_builders import BASE, MillCase, Simulation
+
+    case = MillCase.from_dict(BASE)
+
+    class TablePath(Simulation):
+        one_mat = -1
+
+    a, b = Simulation(case), TablePath(case)
+    assert a.one_mat >= 0 and b.one_mat == -1
+    for s in (a, b):
+        s.run(4000, case.speed_rad_s)
+    assert np.array_equal(a.pos, b.pos) and np.array_equal(a.omg, b.omg)
+    # and the run did touch: particles in contact with each other, so the pair loop had work
+    assert a.state[K.S_PAIRS] > 0 and a.coord.sum() > a.n // 2
