@@ -218,7 +218,7 @@ def write_report(rows, mode, path, started, load0, load1):
     if one and fastest:
         goals.append(f"- one core: milltwin {one['particle_steps_per_s']:.3g} particle-steps/s = "
                      f"**{one['particle_steps_per_s'] / fastest['particle_steps_per_s']:.2f} ×** the faster peer "
-                     f"({fastest['code']}, {fastest['particle_steps_per_s']:.3g}); goal ≥ 2 ×.")
+                     f"({fastest['code']}, {fastest['particle_steps_per_s']:.3g}); goal ≥ 2.5 ×.")
     lig = next((r for r in rows if r["code"].startswith("LIGGGHTS") and r.get("cpu_s")), None)
     if one and one.get("cpu_s") and lig:
         goals.append(f"- one core, CPU time (insensitive to the machine's load): milltwin "
@@ -288,12 +288,15 @@ def main(argv=None):
         rows += [median_run(v) for v in mt.values()]
     if "liggghts" in a.only:
         rows.append(median_run(lig))
-    if "lammps" in a.only:
-        rows.append(run_lammps(a.mode, a.workdir))
-        print(rows[-1], flush=True)
-    if "milldem" in a.only:
-        rows.append(run_milldem(a.mode))
-        print(rows[-1], flush=True)
+    # the slower peers run once, and only where they are installed: a missing one is named, not fatal, so the
+    # rounds above are not lost
+    for code, run in (("lammps", lambda: run_lammps(a.mode, a.workdir)), ("milldem", lambda: run_milldem(a.mode))):
+        if code in a.only:
+            try:
+                rows.append(run())
+                print(rows[-1], flush=True)
+            except (subprocess.CalledProcessError, FileNotFoundError) as e:
+                print(f"{code} not run ({e}); its row is left out", file=sys.stderr, flush=True)
     if a.append and out.with_suffix(".json").exists():
         prev = json.loads(out.with_suffix(".json").read_text())
         now = {r["code"] for r in rows}
