@@ -60,6 +60,13 @@ def test_bad_sweep_files_name_the_field(tmp_path):
         assert r.stderr.count("\n") == 1 and field in r.stderr and "Traceback" not in r.stderr
 
 
+# For the tests that stop a sweep part-way: points five times as long (blocks of 0.5 revolutions; about 1 s a
+# point on this 2-core machine). With the test mill's own 0.1 the kernel ran the last six points of
+# `--workers 2` within 1 s of the second, and on a loaded machine the whole sweep could end between the test
+# seeing its n-th point and its signal (CI, 2026-12-25: exit 0 where 130 was expected).
+LONGER_POINTS = {"block_revolutions = 0.1": "block_revolutions = 0.5"}
+
+
 def _wait_for_points(proc, directory: Path, n: int) -> bool:
     """Wait until ``n`` points are checkpointed (True) or the sweep has ended (False). No time limit of
     its own: on a loaded machine compiling and running the points takes what it takes."""
@@ -111,7 +118,7 @@ def _gone_within(pids, budget_s: float) -> list[int]:
 def test_sigkill_and_resume_gives_the_uninterrupted_table(tmp_path):
     """A sweep killed with SIGKILL after 3 of 8 points and restarted computes only the remaining points
     and ends with a table equal (bit for bit: one-thread DEM is deterministic) to an uninterrupted run."""
-    sweep = write_sweep(tmp_path)
+    sweep = write_sweep(tmp_path, **LONGER_POINTS)
     ck = tmp_path / "ck"
     cmd = [sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
            "--checkpoint", str(ck), "--quiet"]
@@ -145,7 +152,7 @@ def test_ctrl_c_with_two_workers_stops_at_once_and_keeps_the_finished_points(tmp
     exits with 130 and one line saying how many points were kept, no new point starts, the workers are
     gone, and the same command then finishes only the remaining points. Before, the pool ran on through
     its queue for tens of seconds and threw away the points in flight."""
-    sweep = write_sweep(tmp_path)
+    sweep = write_sweep(tmp_path, **LONGER_POINTS)
     ck = tmp_path / "ck"
     cmd = [sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
            "--checkpoint", str(ck), "--quiet", "--workers", "2"]
@@ -180,7 +187,7 @@ def test_ctrl_c_with_two_workers_stops_at_once_and_keeps_the_finished_points(tmp
 def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
     """SIGKILL of the sweep's own process only (not its group, so nothing else tells the workers):
     the workers exit by themselves (parent-death signal, parent watch) and no orphan keeps running."""
-    sweep = write_sweep(tmp_path)
+    sweep = write_sweep(tmp_path, **LONGER_POINTS)
     ck = tmp_path / "ck"
     cmd = [sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
            "--checkpoint", str(ck), "--quiet", "--workers", "2"]
