@@ -61,10 +61,18 @@ def test_bad_sweep_files_name_the_field(tmp_path):
 
 
 # For the tests that stop a sweep part-way: points five times as long (blocks of 0.5 revolutions; about 1 s a
-# point on this 2-core machine). With the test mill's own 0.1 the kernel ran the last six points of
-# `--workers 2` within 1 s of the second, and on a loaded machine the whole sweep could end between the test
-# seeing its n-th point and its signal (CI, 2026-12-25: exit 0 where 130 was expected).
+# point on this 2-core machine). With the test mill's own 0.1 the kernel runs the last six points of
+# `--workers 2` within 1 s of the second, a window that a loaded machine could miss between the test seeing
+# its n-th point and its signal.
 LONGER_POINTS = {"block_revolutions = 0.1": "block_revolutions = 0.5"}
+
+
+def _sigint_as_at_a_terminal():
+    """(Popen's preexec_fn) The default action for SIGINT, as a terminal's foreground process has it. A
+    process started in the background by a non-interactive shell (``nohup ... &``) inherits SIGINT ignored,
+    and Python then installs no KeyboardInterrupt handler: Ctrl-C would do nothing, rightly, and the test
+    would see the sweep run to its end."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _wait_for_points(proc, directory: Path, n: int) -> bool:
@@ -157,7 +165,7 @@ def test_ctrl_c_with_two_workers_stops_at_once_and_keeps_the_finished_points(tmp
     cmd = [sys.executable, "-m", "milltwin.twin.cli", "surrogate", "build", str(sweep), "--out", str(tmp_path / "t.npz"),
            "--checkpoint", str(ck), "--quiet", "--workers", "2"]
     proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_sigint_as_at_a_terminal)
     try:
         assert _wait_for_points(proc, ck / "points", 2), "the sweep finished or failed before Ctrl-C"
         workers = _children(proc.pid)
