@@ -35,9 +35,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import _machine as machine  # noqa: E402
+from dem_peers import DT  # noqa: E402  (the peer comparison's time step)
 
 DEFAULT_CASE = ROOT / "scenarios" / "cases" / "lab_ball_mill_305.toml"
-DT = 2.4e-5   # the time step of benchmarks/dem_peers.py
 
 
 def export_dem(rev: str, dest: Path, name: str) -> Path:

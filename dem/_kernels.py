@@ -58,9 +58,9 @@ radius [m], mass [kg], moment of inertia [kg m^2], 1 / mass, 1 / inertia, materi
 type (0 ball, 1 rock), periodic images crossed in z, position at the last neighbour-list build [m]."""
 ContactLaw = namedtuple("ContactLaw", "law ystar gstar kn_lin kt_lin gcoef mu mu_r liner_mat one_mat")
 """The contact law and its pair tables (``dem.contact``): law code, effective Young's and shear moduli
-[Pa], linear stiffnesses [N/m], damping coefficients, sliding and rolling friction, the liner's material row. ``one_mat``: the
-material of every particle when they share one (the pair loop then reads its constants once instead of
-six table entries per contact), else -1."""
+[Pa], linear stiffnesses [N/m], damping coefficients, sliding and rolling friction, the liner's material row,
+and the material of every particle when they share one, else -1 (the pair loop then reads that pair's
+constants once instead of six table entries per contact)."""
 LinerArrays = namedtuple("LinerArrays", "seg_a seg_b seg_n seg_len vertex_convex bin_start bin_items bin_rmin "
                                         "r_inner_min finnie_k")
 """The liner polyline in the drum frame: segment ends [m], inward normals, lengths [m], convex vertices,

@@ -225,6 +225,9 @@ class Simulation:
         self.inv_mass = 1.0 / self.mass
         self.inv_inertia = 1.0 / self.inertia
         self.mat = mat_of_class[cls]
+        # the material every particle is made of, or -1 when they differ (dem._kernels.ContactLaw; re-ordering
+        # the particles keeps it)
+        self.one_mat = int(self.mat[0]) if n and bool(np.all(self.mat == self.mat[0])) else -1
         self.zimage = np.zeros(n, np.int32)
         # contact tables
         self.law = K.LAW_HERTZ if case.contact_law == "hertz_mindlin" else K.LAW_LINEAR
@@ -537,12 +540,6 @@ class Simulation:
                                     sort, since_sort)
         finally:
             self._restore_order()
-
-    @property
-    def one_mat(self) -> int:
-        """The material every particle is made of, or -1 when they differ (``dem._kernels.ContactLaw``)."""
-        m = self.mat
-        return int(m[0]) if m.shape[0] and bool(np.all(m == m[0])) else -1
 
     def _groups(self):
         """The arrays the kernels read and write, as their named groups (``dem._kernels.Bodies`` ...)."""

@@ -35,6 +35,8 @@ def test_fast_atan2_is_within_its_stated_error_everywhere():
 
 
 def test_fast_atan2_range_and_origin():
+    # on the axes t = 0, so the polynomial adds nothing: pi / 2 and pi come out to the rounding of those
+    # constants (1e-15 is a few ulps of pi)
     got = _fast_all(np.array([0.0, 1.0, -1.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.0, 1.0, -1.0]))
     assert got[0] == 0.0
     assert abs(got[1] - math.pi / 2) < 1e-15 and abs(got[2] + math.pi / 2) < 1e-15

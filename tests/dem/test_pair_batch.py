@@ -128,13 +128,12 @@ def test_one_material_path_equals_the_table_path():
 
     case = MillCase.from_dict(BASE)
 
-    class TablePath(Simulation):
-        one_mat = -1
-
-    a, b = Simulation(case), TablePath(case)
-    assert a.one_mat >= 0 and b.one_mat == -1
+    a, b = Simulation(case), Simulation(case)
+    assert a.one_mat >= 0
+    b.one_mat = -1
     for s in (a, b):
         s.run(4000, case.speed_rad_s)
     assert np.array_equal(a.pos, b.pos) and np.array_equal(a.omg, b.omg)
-    # and the run did touch: particles in contact with each other, so the pair loop had work
+    # and the pair loop had work: the charge has settled into contact (in a settled charge each ball touches
+    # about 4 others, so a contact count above n / 2 cannot come from a few stray collisions)
     assert a.state[K.S_PAIRS] > 0 and a.coord.sum() > a.n // 2
