@@ -74,9 +74,11 @@ def main(argv=None):
     sys.path.insert(0, str(tmp))
     sides = {}
     load0 = machine.load_average()
+    # both sides are exported before either compiles, so the working tree may change once this has started
+    for key, rev in (("a", a.base), ("b", a.new)):
+        export_dem(rev, tmp, f"milltwin_ab_{key}")
     for key, rev in (("a", a.base), ("b", a.new)):
         name = f"milltwin_ab_{key}"
-        export_dem(rev, tmp, name)
         sim_mod = importlib.import_module(f"{name}.dem.simulation")
         case_mod = importlib.import_module(f"{name}.dem.case")
         assert Path(sim_mod.K.__file__).is_relative_to(tmp), sim_mod.K.__file__
