@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from milltwin.millbase.errors import InputError
+from milltwin.millbase.errors import InputError, SimulationError
 
 MOTIONS = ("fixed", "drum", "rotating")
 UNITS_M = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": 0.0254, "ft": 0.3048}
@@ -452,6 +452,11 @@ def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return vn / np.where(norm > 0, norm, 1.0)[:, None]
 
 
+class MeshFoldedError(SimulationError):
+    """A worn mesh whose surface folded over (worn through a part thinner than the depth): the
+    node-moving scheme cannot go on; :func:`dem.remesh.level_set_worn_mesh` can."""
+
+
 def worn_mesh(mesh: WallMesh, worn_volume_m3: np.ndarray, max_step_fraction: float = 0.25) -> WallMesh:
     """The mesh after each triangle lost ``worn_volume_m3[t]``: every vertex moves into the solid, against
     its vertex normal n_v (seed 000 eqs. 10-11: a grid node moves by the worn volume over its cell's area).
@@ -464,9 +469,7 @@ def worn_mesh(mesh: WallMesh, worn_volume_m3: np.ndarray, max_step_fraction: flo
     A depth above ``max_step_fraction`` of a vertex's shortest edge is taken in equal sub-steps with the
     normals renewed between them, so that the surface follows its own curvature; a triangle whose normal
     turns by more than 90° (the surface folded: worn through a part thinner than the depth) stops with a
-    SimulationError naming the mesh and the triangle."""
-    from milltwin.millbase.errors import SimulationError
-
+    MeshFoldedError naming the mesh and the triangle."""
     w = np.asarray(worn_volume_m3, np.float64)
     if w.shape != (mesh.n_triangles,) or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise InputError(f"mesh {mesh.name} worn volume", w.shape,
@@ -526,9 +529,9 @@ def worn_mesh(mesh: WallMesh, worn_volume_m3: np.ndarray, max_step_fraction: flo
     n1 = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
     bad = np.where(np.einsum("ij,ij->i", n1, mesh.normals()) <= 0.0)[0]
     if len(bad):
-        raise SimulationError(f"mesh {mesh.name}: triangle {int(bad[0])} (and {len(bad) - 1} more) folded over "
-                              "while wearing: the worn depth exceeds the part's thickness there; take shorter "
-                              "campaign steps or end the campaign at this liner state")
+        raise MeshFoldedError(f"mesh {mesh.name}: triangle {int(bad[0])} (and {len(bad) - 1} more) folded over "
+                              "while wearing: the worn depth exceeds the part's thickness there; re-mesh the worn "
+                              "solid (dem.remesh.level_set_worn_mesh; a mesh wear campaign does)")
     return mesh.with_vertices(v)
 
 

@@ -4,8 +4,10 @@
 Each step measures the wear rate of every triangle of the worn meshes with the current geometry, advances
 operating time by the amount that removes the next equal share of their volume (``to_fraction`` of it over
 ``snapshots`` steps; the ratio of that time to the simulated time measured is seed 003's acceleration
-factor C), moves their vertices by the worn depth (:func:`dem.mesh.worn_mesh`), and re-equilibrates the
-charge on the worn geometry. Parts of a mesh (a screw's base and intermediate liners, by height) can be
+factor C), moves their vertices by the worn depth (:func:`dem.mesh.worn_mesh`) or, where that would fold
+the surface (worn through a part thinner than the step's depth), re-meshes the worn solid through a level set
+(:func:`dem.remesh.level_set_worn_mesh`; the row's ``<mesh>_triangles`` changes and ``campaign.json`` lists the
+step under ``remeshed_steps``), and re-equilibrates the charge on the worn geometry. Parts of a mesh (a screw's base and intermediate liners, by height) can be
 followed apart: each part's share of the worn volume and its remaining fraction of its new volume.
 
 Every step writes its row of ``campaign.csv`` and the worn meshes as STL and XML VTK with the wear measured
@@ -27,7 +29,8 @@ from milltwin.millbase.errors import InputError, SimulationError
 
 from .campaign import load_resume_pickle
 from .case import MillCase
-from .mesh import WallMesh, worn_mesh
+from .mesh import MeshFoldedError, WallMesh, worn_mesh
+from .remesh import level_set_worn_mesh
 from .simulation import Simulation, measure, simulate
 
 RESUME_FILE = "resume.pkl"
@@ -138,6 +141,7 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
         if point is None:
             k0, hours, accel = 0, 0.0, math.nan
             worn_parts = {p: 0.0 for p in parts}
+            remeshed = {}                  # mesh name -> the steps whose geometry was re-meshed
             current = dict(names)
             sim = simulation if simulation is not None else Simulation(case)
             sim.case = case
@@ -146,6 +150,7 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
         else:
             k0, hours, accel, worn_parts, current, sim, res = (point[k] for k in (
                 "step", "hours", "accel", "worn_parts", "current", "sim", "res"))
+            remeshed = point.get("remeshed", {})
             _truncate_rows(work, k0)
         model = case.wear.models[0]
         for k in range(k0, snapshots + 1):
@@ -160,6 +165,7 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
                    "net_power_W": res.net_power_W, "net_power_se_W": res.net_power_se_W}
             for w in wear_meshes:
                 row[f"{w}_volume_fraction"] = current[w].enclosed_volume_m3() / v_new[w]
+                row[f"{w}_triangles"] = current[w].n_triangles          # changes where the mesh was re-meshed
                 row[f"{w}_wear_m3_s"] = float(rate_all[mesh_col == w].sum())
             for p, sel in in_part.items():
                 row[f"{p}_volume_fraction"] = 1.0 - worn_parts[p] / part_new[p]
@@ -182,9 +188,15 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
                 sel = mesh_col == w
                 try:
                     new[w] = worn_mesh(current[w], rate_all[sel] * dt_op)
-                except SimulationError as exc:
-                    raise SimulationError(f"mesh wear campaign step {k + 1} of {snapshots}: {exc}; steps 0-{k} "
-                                          f"are kept in {work}") from None
+                except MeshFoldedError:
+                    # worn through somewhere (the node-moving scheme folds there): re-mesh the worn solid
+                    # through a level set (dem.remesh); the triangles are new from this step on
+                    try:
+                        new[w] = level_set_worn_mesh(current[w], rate_all[sel] * dt_op)
+                    except SimulationError as exc2:
+                        raise SimulationError(f"mesh wear campaign step {k + 1} of {snapshots}: {exc2}; steps "
+                                              f"0-{k} are kept in {work}") from None
+                    remeshed[w] = remeshed.get(w, []) + [k + 1]
             for p, sel in in_part.items():
                 worn_parts[p] += float(rate_all[sel].sum() * dt_op)
             current.update(new)
@@ -198,12 +210,13 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
             _write_meshes(work / "meshes", k + 1, [current[w] for w in wear_meshes], res)
             tmp = work / (RESUME_FILE + ".tmp")
             tmp.write_bytes(pickle.dumps({"plan": plan, "step": k + 1, "hours": hours, "accel": accel,
-                                          "worn_parts": worn_parts, "current": current, "sim": sim, "res": res}))
+                                          "worn_parts": worn_parts, "current": current, "sim": sim, "res": res,
+                                          "remeshed": remeshed}))
             os.replace(tmp, work / RESUME_FILE)
         table = pd.read_csv(work / "campaign.csv")
         (work / "campaign.json").write_text(json.dumps(
             {"case": case.name, "case_hash": case.hash(), "wear_model": case.wear.models[0], "meshes": wear_meshes,
-             "new_volume_m3": v_new, "parts": {p: {"mesh": v[0], "z_m": [v[1], v[2]], "new_volume_m3": part_new[p]}
+             "new_volume_m3": v_new, "remeshed_steps": remeshed, "parts": {p: {"mesh": v[0], "z_m": [v[1], v[2]], "new_volume_m3": part_new[p]}
                                                for p, v in parts.items()},
              "rows": table.to_dict(orient="records")}, indent=2, default=float))
         (work / RESUME_FILE).unlink(missing_ok=True)

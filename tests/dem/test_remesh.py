@@ -1,0 +1,120 @@
+"""Re-meshing worn closed meshes through a level set (dem.remesh): exact worn volume, the analytic offset of a
+box, a part worn through at one end, and the screw flight's fold that the node-moving scheme stops at."""
+import math
+
+import numpy as np
+import pytest
+
+from milltwin.dem.mesh import check_mesh, make_mesh, worn_mesh
+from milltwin.dem.remesh import level_set_worn_mesh, pseudonormals
+from milltwin.millbase.errors import InputError, SimulationError
+
+
+def _box(a, b, c, subdivisions=2):
+    import trimesh
+
+    m = trimesh.creation.box(extents=(a, b, c))
+    for _ in range(subdivisions):
+        m = m.subdivide()
+    return make_mesh("plate", np.asarray(m.vertices), np.asarray(m.faces), "steel", closed=True)
+
+
+def test_pseudonormals_of_a_box_point_out_of_its_faces_edges_and_corners():
+    m = _box(2.0, 2.0, 2.0, subdivisions=0)
+    fn, edge_pn, vert_pn = pseudonormals(m.vertices_m, m.triangles.astype(np.int64))
+    # every corner of the cube: its angle-weighted pseudonormal is along the diagonal (three faces, each
+    # with pi / 2 of angle there) - exactly, whatever the triangulation of the faces
+    d = vert_pn / np.linalg.norm(vert_pn, axis=1)[:, None]
+    assert np.allclose(d, m.vertices_m / np.linalg.norm(m.vertices_m, axis=1)[:, None], atol=1e-12)
+    # an edge of a cube's face diagonal joins two coplanar triangles: its pseudonormal is the face's normal
+    c = m.corners().mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", fn, c) > 0)                     # outward
+    assert np.all(np.einsum("tkj,tj->tk", edge_pn, fn) > 0)
+
+
+def test_uniform_wear_of_a_box_gives_the_inner_box():
+    a, c, d = 0.04, 0.012, 0.002
+    m = _box(a, a, c)
+    v0 = m.enclosed_volume_m3()
+    w = d * m.areas_m2()                        # a uniform 2 mm by area: more than the inner box's loss
+    info = {}
+    new = level_set_worn_mesh(m, w, spacing_m=0.0005, edge_m=0.002, info=info)
+    # the enclosed volume falls by exactly the worn volume (secant steps, then a uniform offset)
+    assert new.enclosed_volume_m3() == pytest.approx(v0 - w.sum(), rel=1e-9)
+    check_mesh(new.vertices_m, new.triangles, "re-meshed box", closed=True)
+    # the exact answer: the inner box of the depth d' that removes that volume, (a - 2d')^2 (c - 2d') = V - W
+    from scipy.optimize import brentq
+
+    dd = brentq(lambda x: (a - 2 * x) ** 2 * (c - 2 * x) - (v0 - w.sum()), 0.0, c / 2)
+    v = new.vertices_m
+    top = v[(np.abs(v[:, 0]) < 0.01) & (np.abs(v[:, 1]) < 0.01) & (v[:, 2] > 0)]
+    side = v[(np.abs(v[:, 1]) < 0.01) & (np.abs(v[:, 2]) < 0.002) & (v[:, 0] > 0)]
+    assert len(top) and len(side)
+    # faces within half a grid spacing of the inner box's (the level set resolves the surface to about h;
+    # the rounded edges it leaves are paid for by the volume correction, measured 0.012 mm here)
+    assert np.all(np.abs(top[:, 2] - (c / 2 - dd)) < 0.00025)
+    assert np.all(np.abs(side[:, 0] - (a / 2 - dd)) < 0.00025)
+    assert info["spacing_m"] == 0.0005 and info["deviation_m"][2] < 0.0005
+
+
+def test_a_plate_worn_through_at_one_end_loses_that_end():
+    # 40 x 20 x 6 mm; the top and bottom faces beyond x = 12 mm lose 4 mm each, more than the 3 mm
+    # half-thickness; the end face at x = 20 mm takes no wear
+    m = _box(0.04, 0.02, 0.006)
+    cen = m.corners().mean(axis=1)
+    worn = (cen[:, 0] > 0.012) & (np.abs(cen[:, 2]) > 0.0029)
+    w = np.where(worn, 0.004, 0.0) * m.areas_m2()
+    with pytest.raises(SimulationError, match="folded"):
+        worn_mesh(m, w)                           # the node-moving scheme cannot follow this
+    new = level_set_worn_mesh(m, w, spacing_m=0.0004, edge_m=0.0015)
+    check_mesh(new.vertices_m, new.triangles, "re-meshed plate", closed=True)
+    assert new.enclosed_volume_m3() == pytest.approx(m.enclosed_volume_m3() - w.sum(), rel=1e-9)
+    # only wear through the thickness can pull the unworn end face back from x = 20 mm: to where the
+    # depth, blended linearly between the vertices 10 mm apart (about 2 mm at x = 10, 4 mm at 20), passes
+    # the half-thickness, near x = 15 mm
+    assert 0.012 < new.vertices_m[:, 0].max() < 0.018
+    assert new.vertices_m[:, 0].min() < -0.0195              # the other end stays
+    # the unworn end keeps its thickness: 6 mm to half a grid cell
+    v = new.vertices_m
+    far = v[v[:, 0] < -0.005]
+    assert far[:, 2].max() == pytest.approx(0.003, abs=0.0002) and far[:, 2].min() == pytest.approx(-0.003, abs=0.0002)
+
+
+def test_the_screw_flight_that_folds_is_re_meshed_with_its_volume():
+    from milltwin.dem.mesh import screw
+
+    flight, _ = screw("s", "steel", outer_diameter_m=0.33, shaft_diameter_m=0.08, pitch_m=0.165, turns=1.0,
+                      flight_thickness_m=0.012, bottom_m=0.02, per_turn=24, radial=2)
+    # wear concentrated on the leading end (seed 001 Fig. 20: the screw's bottom and edge; the campaign's
+    # 10 % step took 13.7 mm off the 12 mm plate there): the first sixth of the turn, 8 mm off each face
+    c = flight.corners().mean(axis=1)
+    phi = np.mod(-np.arctan2(c[:, 1], c[:, 0]), 2 * math.pi)          # the flight winds to negative angles
+    lead = phi < math.pi / 3
+    w = np.where(lead, 0.008, 0.0005) * flight.areas_m2()
+    with pytest.raises(SimulationError, match="folded"):
+        worn_mesh(flight, w)
+    info = {}
+    new = level_set_worn_mesh(flight, w, spacing_m=0.002, edge_m=0.012, info=info)
+    check_mesh(new.vertices_m, new.triangles, "re-meshed flight", closed=True)
+    assert new.enclosed_volume_m3() == pytest.approx(flight.enclosed_volume_m3() - w.sum(), rel=1e-9)
+    # the leading end is gone where 16 mm came off the 12 mm plate (at least its first half: the depth
+    # blends linearly between vertices 15 degrees apart at the zone's edge); elsewhere the plate keeps its
+    # faces, each 0.5 mm down
+    cn = new.vertices_m
+    phin = np.mod(-np.arctan2(cn[:, 1], cn[:, 0]), 2 * math.pi)
+    r = np.hypot(cn[:, 0], cn[:, 1])
+    assert phin[r > 0.06].min() > math.pi / 6
+    mid = (phin > math.pi) & (phin < 1.5 * math.pi) & (r > 0.08) & (r < 0.12)
+    zb = 0.02 + 0.165 * phin[mid] / (2 * math.pi)                       # the new flight's bottom face there
+    assert np.all((cn[mid, 2] > zb + 0.0005 - 0.001) & (cn[mid, 2] < zb + 0.012 - 0.0005 + 0.001))
+    assert info["triangles"] > 0 and info["level_set_triangles"] > info["triangles"]
+
+
+def test_bad_input_is_refused():
+    m = _box(0.04, 0.04, 0.012)
+    with pytest.raises(InputError, match="worn volume"):
+        level_set_worn_mesh(m, -np.ones(m.n_triangles))
+    with pytest.raises(SimulationError, match="whole part"):
+        level_set_worn_mesh(m, np.full(m.n_triangles, m.enclosed_volume_m3()))
+    with pytest.raises(InputError, match="spacing_m"):
+        level_set_worn_mesh(m, np.zeros(m.n_triangles), spacing_m=-1.0)
