@@ -1,0 +1,143 @@
+"""How fast and how wrong is the level-set re-meshing of worn meshes (dem.remesh): grid spacing against error.
+
+Two cases:
+
+* a 40 x 40 x 12 mm box worn uniformly by 2 mm of depth per unit area: its exact worn shape is the inner
+  box whose volume is the old less the worn volume (a square-edged inward offset); the error is the
+  distance of the re-meshed top and side faces from the inner box's, and the triangles' quality;
+* the 1:10 Vertimill's screw flight (scenarios/cases/vertimill_vtm1500_1to10.toml) worn by 10 % of its
+  volume with the wear rates the DEM measured on the new screw (benchmarks/vertimill_campaign/meshes/
+  mesh_wear_00.csv): the step the node-moving scheme folds at. No exact answer; the vertices' distance
+  from the level-set surface (the shape the decimation and re-meshing must keep) is reported.
+
+    python benchmarks/remesh.py [--quick]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import _machine as machine  # noqa: E402
+
+
+def quality(mesh):
+    """2 sqrt(3) A / L_max^2 per triangle: 1 for an equilateral one, 0 for a degenerate one."""
+    c = mesh.corners()
+    a2 = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+    l2 = np.max([np.sum((c[:, k] - c[:, (k + 1) % 3]) ** 2, axis=1) for k in range(3)], axis=0)
+    return a2 / l2 / (np.sqrt(3.0) / 2.0)
+
+
+def box_rows(spacings, edges):
+    import trimesh
+    from scipy.optimize import brentq
+
+    from milltwin.dem.mesh import make_mesh
+    from milltwin.dem.remesh import level_set_worn_mesh
+
+    a, c, d = 0.04, 0.012, 0.002
+    m = trimesh.creation.box(extents=(a, a, c)).subdivide().subdivide()
+    mesh = make_mesh("box", np.asarray(m.vertices), np.asarray(m.faces), "steel", closed=True)
+    w = d * mesh.areas_m2()
+    v0 = mesh.enclosed_volume_m3()
+    dd = brentq(lambda x: (a - 2 * x) ** 2 * (c - 2 * x) - (v0 - w.sum()), 0.0, c / 2)
+    rows = []
+    for h in spacings:
+        for e in edges:
+            info = {}
+            t0 = time.perf_counter()
+            new = level_set_worn_mesh(mesh, w, spacing_m=h, edge_m=e, info=info)
+            dt = time.perf_counter() - t0
+            v = new.vertices_m
+            top = v[(np.abs(v[:, 0]) < 0.01) & (np.abs(v[:, 1]) < 0.01) & (v[:, 2] > 0)]
+            side = v[(np.abs(v[:, 1]) < 0.01) & (np.abs(v[:, 2]) < 0.002) & (v[:, 0] > 0)]
+            err = np.concatenate([np.abs(top[:, 2] - (c / 2 - dd)), np.abs(side[:, 0] - (a / 2 - dd))])
+            q = quality(new)
+            rows.append({"case": "box", "spacing_mm": 1e3 * h, "edge_mm": 1e3 * e, "wall_s": dt,
+                         "grid_nodes": info["grid_nodes"], "triangles": new.n_triangles,
+                         "face_error_max_mm": 1e3 * float(err.max()) if len(err) else float("nan"),
+                         "volume_rel_error": (new.enclosed_volume_m3() - (v0 - w.sum())) / w.sum(),
+                         "deviation_99_mm": 1e3 * info["deviation_m"][1], "offset_mm": 1e3 * info["volume_offset_m"],
+                         "quality_min": float(q.min()), "quality_p01": float(np.quantile(q, 0.01)),
+                         "quality_median": float(np.median(q))})
+            print(rows[-1], flush=True)
+    return rows
+
+
+def flight_rows(edges):
+    import pandas as pd
+
+    from milltwin.dem import MillCase
+    from milltwin.dem.mesh import MeshFoldedError, worn_mesh
+    from milltwin.dem.remesh import level_set_worn_mesh
+
+    case = MillCase.from_toml(ROOT / "scenarios" / "cases" / "vertimill_vtm1500_1to10.toml")
+    fl = next(m for m in case.meshes if m.name == "screw_flight")
+    df = pd.read_csv(ROOT / "benchmarks" / "vertimill_campaign" / "meshes" / "mesh_wear_00.csv")
+    rate = df[df["mesh"] == "screw_flight"]["wear_archard_m3_s"].to_numpy(float)
+    w = rate * (0.10 * fl.enclosed_volume_m3() / rate.sum())
+    try:
+        worn_mesh(fl, w)
+        folds = False
+    except MeshFoldedError:
+        folds = True
+    rows = []
+    for e in edges:
+        info = {}
+        t0 = time.perf_counter()
+        new = level_set_worn_mesh(fl, w, edge_m=e, info=info)
+        dt = time.perf_counter() - t0
+        q = quality(new)
+        rows.append({"case": "screw flight, 10 % step", "node_scheme_folds": folds, "spacing_mm": 1e3 * info["spacing_m"],
+                     "edge_mm": 1e3 * info["edge_m"], "wall_s": dt, "grid_nodes": info["grid_nodes"],
+                     "triangles": new.n_triangles, "triangles_before": fl.n_triangles,
+                     "volume_rel_error": (new.enclosed_volume_m3() - (fl.enclosed_volume_m3() - w.sum())) / w.sum(),
+                     "deviation_99_mm": 1e3 * info["deviation_m"][1], "deviation_max_mm": 1e3 * info["deviation_m"][2],
+                     "offset_mm": 1e3 * info["volume_offset_m"], "quality_min": float(q.min()),
+                     "quality_p01": float(np.quantile(q, 0.01)), "quality_median": float(np.median(q))})
+        print(rows[-1], flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="CI-sized run (numbers not for quoting)")
+    a = ap.parse_args(argv)
+    load0 = machine.load_average()
+    started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    if a.quick:
+        rows = box_rows([0.001], [0.004])
+    else:
+        rows = box_rows([0.001, 0.0005, 0.00025], [0.004, 0.002]) + flight_rows([None, 0.0063, 0.02])
+    tag = "remesh" + ("_quick" if a.quick else "")
+    lines = [f"# Level-set re-meshing of worn meshes: spacing against error — `benchmarks/{tag}.py`", "",
+             f"Measured {started} on {machine.description()}, one thread, load average {load0} before and "
+             f"{machine.load_average()} after{' (QUICK sizes, not for quoting)' if a.quick else ''}.", "",
+             "| case | spacing h [mm] | edge [mm] | wall [s] | grid nodes | triangles | face error max [mm] | "
+             "volume error / worn | vertices from the level set, 99 % [mm] | volume offset [mm] | quality min / 1 % / median |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        fe = f"{r['face_error_max_mm']:.3f}" if "face_error_max_mm" in r else "-"
+        tri = f"{r['triangles_before']} -> {r['triangles']}" if "triangles_before" in r else str(r["triangles"])
+        lines.append(f"| {r['case']} | {r['spacing_mm']:.2f} | {r['edge_mm']:.1f} | {r['wall_s']:.1f} | {r['grid_nodes']:.3g} | "
+                     f"{tri} | {fe} | {r['volume_rel_error']:.1e} | {r['deviation_99_mm']:.2f} | {r['offset_mm']:.3f} | "
+                     f"{r['quality_min']:.3f} / {r['quality_p01']:.3f} / {r['quality_median']:.2f} |")
+    lines += ["", "Face error: the largest distance of a re-meshed vertex on the top or a side face (away from the "
+              "edges) from the exact inner box's face. Quality: 2 sqrt(3) A / L_max^2 (1 equilateral, 0 degenerate). "
+              "Volume offset: the uniform move along the normals that sets the volume exactly after re-meshing "
+              "(what the decimation and re-meshing changed).", ""]
+    (ROOT / "benchmarks" / f"{tag}.md").write_text("\n".join(lines))
+    (ROOT / "benchmarks" / f"{tag}.json").write_text(json.dumps({"started_utc": started, "rows": rows}, indent=1))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
