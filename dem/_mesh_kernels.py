@@ -12,6 +12,14 @@ is kept unless a kept face or edge belongs to a triangle that owns it, or the sa
 A particle over the joint of two coplanar triangles then has one contact, not two (its force is continuous
 across the joint), a particle on a convex edge has one, and a particle in a concave corner has one per face.
 
+Flat features (LIGGGHTS' inactive edges and corners): an edge between two coplanar triangles, or a vertex
+all of whose triangles are coplanar (the centre of a fan of triangles on a disc, a shaft's cap), is no
+contact of its own where a coplanar face is touched: a sphere 1 mm off the centre of a 48-triangle cap
+otherwise touched its face and three edges of the fan's far triangles (2.3 x the Hertz force), and one on
+the centre reported 48 candidates. Such features are found once per mesh (``dem.mesh.build_mesh_set``,
+``topo`` columns 7..12); a candidate of the same edge or vertex as a stored one is not stored again, and a
+flat one gives up its row to a face or sharp feature when the rows are full.
+
 Tangential history is kept per (particle, triangle) in ``MESH_SLOTS`` slots; a contact that moves onto a
 triangle that shares a vertex with the one it left keeps its spring (rotated onto the new tangent plane by
 ``_contact``), as a contact sliding over a joint of the 2D liner does.
@@ -26,7 +34,7 @@ from numba import njit
 
 MeshArrays = namedtuple("MeshArrays", (
     "tri",          # (T, 4, 3) corners and unit normal, body frame [m]
-    "topo",         # (T, 7) int32 mesh, global edge ids (ab, bc, ca), global vertex ids (a, b, c)
+    "topo",         # (T, 13) int32 mesh, global edge ids (ab, bc, ca), global vertex ids (a, b, c), flat flags of those six
     "grid",         # (M, 8) origin, cell size, cells per axis, first cell
     "cell_start",   # (C + 1,) int64
     "cell_items",   # int32 triangles per cell
@@ -48,6 +56,9 @@ MeshArrays = namedtuple("MeshArrays", (
 
 MESH_SLOTS = 6          # mesh contacts kept per particle (a ball in a corner of three faces needs 3)
 MESH_CAND = 24          # candidate features per particle before deduplication
+FLAT_DEG = 1.0          # [deg] an edge whose two triangles meet within this of coplanar, or a vertex whose
+                        # triangles all lie within half of it of their mean plane, is flat (see mesh_candidates)
+FLAT_COS = math.cos(math.radians(FLAT_DEG))
 F_FACE = 0              # feature codes: 0 face, 1..3 edges ab, bc, ca, 4..6 vertices a, b, c
 FRONT_TOL = 1e-12       # [m] a centre this far behind a triangle's plane is on its back side
 
@@ -159,6 +170,7 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
     nmesh = grid.shape[0]
     ncand = 0
     over = 0
+    over_flat = 0
     cap = c_i.shape[0]
     for m in range(nmesh):
         # the centre in the mesh's body frame: R^T (p - c)
@@ -194,9 +206,33 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
             d2 = ex * ex + ey * ey + ez * ez
             if d2 >= ri * ri:
                 continue
+            flat = f != F_FACE and topo[t, 6 + f] != 0
+            if f != F_FACE:
+                # the same edge or vertex (by its global id) from another triangle: the same contact
+                fid = topo[t, f]
+                dup = False
+                for q in range(ncand):
+                    fq = c_i[q, 1]
+                    if fq != F_FACE and (fq <= 3) == (f <= 3) and c_i[q, 2] == m and topo[c_i[q, 0], fq] == fid:
+                        dup = True
+                        break
+                if dup:
+                    continue
+            row = ncand
             if ncand >= cap:
-                over += 1
-                continue
+                if flat:
+                    over_flat += 1
+                    continue
+                # a face or a sharp feature takes the row of a stored flat one
+                row = -1
+                for q in range(ncand):
+                    if c_i[q, 1] != F_FACE and topo[c_i[q, 0], 6 + c_i[q, 1]] != 0:
+                        row = q
+                        break
+                if row < 0:
+                    over += 1
+                    continue
+                over_flat += 1
             d = math.sqrt(d2)
             if f == F_FACE:
                 enx = tri[t, 3, 0]
@@ -206,21 +242,25 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
                 enx = ex / d
                 eny = ey / d
                 enz = ez / d
-            c_i[ncand, 0] = t
-            c_i[ncand, 1] = f
-            c_i[ncand, 2] = m
-            c_f[ncand, 0] = ri - d
+            c_i[row, 0] = t
+            c_i[row, 1] = f
+            c_i[row, 2] = m
+            c_f[row, 0] = ri - d
             # normal and contact point back to the lab frame: R n, c + R q
-            c_f[ncand, 1] = pose[m, 0, 0] * enx + pose[m, 0, 1] * eny + pose[m, 0, 2] * enz
-            c_f[ncand, 2] = pose[m, 1, 0] * enx + pose[m, 1, 1] * eny + pose[m, 1, 2] * enz
-            c_f[ncand, 3] = pose[m, 2, 0] * enx + pose[m, 2, 1] * eny + pose[m, 2, 2] * enz
-            c_f[ncand, 4] = pose[m, 3, 0] + pose[m, 0, 0] * qx + pose[m, 0, 1] * qy + pose[m, 0, 2] * qz
-            c_f[ncand, 5] = pose[m, 3, 1] + pose[m, 1, 0] * qx + pose[m, 1, 1] * qy + pose[m, 1, 2] * qz
-            c_f[ncand, 6] = pose[m, 3, 2] + pose[m, 2, 0] * qx + pose[m, 2, 1] * qy + pose[m, 2, 2] * qz
-            ncand += 1
+            c_f[row, 1] = pose[m, 0, 0] * enx + pose[m, 0, 1] * eny + pose[m, 0, 2] * enz
+            c_f[row, 2] = pose[m, 1, 0] * enx + pose[m, 1, 1] * eny + pose[m, 1, 2] * enz
+            c_f[row, 3] = pose[m, 2, 0] * enx + pose[m, 2, 1] * eny + pose[m, 2, 2] * enz
+            c_f[row, 4] = pose[m, 3, 0] + pose[m, 0, 0] * qx + pose[m, 0, 1] * qy + pose[m, 0, 2] * qz
+            c_f[row, 5] = pose[m, 3, 1] + pose[m, 1, 0] * qx + pose[m, 1, 1] * qy + pose[m, 1, 2] * qz
+            c_f[row, 6] = pose[m, 3, 2] + pose[m, 2, 0] * qx + pose[m, 2, 1] * qy + pose[m, 2, 2] * qz
+            if row == ncand:
+                ncand += 1
     # deduplicate in place: faces first, then edges, then vertices (see the module's docstring)
     keep = 0
+    n_faces = 0
     for pass_ in range(3):
+        if pass_ == 1:
+            n_faces = keep
         for k in range(ncand):
             f = c_i[k, 1]
             level = 0 if f == F_FACE else (1 if f <= 3 else 2)
@@ -228,6 +268,15 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
                 continue
             t = c_i[k, 0]
             ok = True
+            if level > 0 and topo[t, 6 + f] != 0:
+                # a flat feature where a face coplanar with its triangle is touched: that face's contact
+                for j in range(n_faces):
+                    tj = c_i[j, 0]
+                    if tri[tj, 3, 0] * tri[t, 3, 0] + tri[tj, 3, 1] * tri[t, 3, 1] + tri[tj, 3, 2] * tri[t, 3, 2] > FLAT_COS:
+                        ok = False
+                        break
+                if not ok:
+                    continue
             if level == 1:
                 eid = topo[t, f]
                 for j in range(keep):
@@ -263,6 +312,8 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
                         c_f[keep, col] = c_f[k, col]
                         c_f[k, col] = tmpf
                 keep += 1
+    if n_faces == 0:
+        over += over_flat          # (with a face touched, the flat features beyond the rows are its own)
     return keep, over
 
 

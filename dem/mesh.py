@@ -270,7 +270,8 @@ class MeshSet:
     Arrays (T triangles over all meshes, M meshes):
       tri   (T, 4, 3) float64  corners a, b, c and the unit normal, body frame (the mesh as given, less its
                                rotation centre) [m]
-      topo  (T, 7) int32       mesh index, global edge ids (ab, bc, ca), global vertex ids (a, b, c)
+      topo  (T, 13) int32      mesh index, global edge ids (ab, bc, ca), global vertex ids (a, b, c), and
+                               whether each of those edges and vertices is flat (``flat_features``)
       grid  (M, 8) float64     origin x, y, z, cell size, cells x, y, z, first cell's offset
       cell_start (C + 1) int64, cell_items int32: triangles binned by cell (AABB grown by the reach)
       mat   (M,) int32         material index
@@ -298,9 +299,38 @@ class MeshSet:
 
 def empty_mesh_set() -> MeshSet:
     """No meshes: arrays of the right types and zero length, so the kernel's loops do nothing."""
-    return MeshSet([], np.zeros((0, 4, 3)), np.zeros((0, 7), np.int32), np.zeros((0, 8)),
+    return MeshSet([], np.zeros((0, 4, 3)), np.zeros((0, 13), np.int32), np.zeros((0, 8)),
                    np.zeros(1, np.int64), np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros((0, 8)),
                    0.0, np.zeros(1, np.int64))
+
+
+def flat_features(normals: np.ndarray, triangles: np.ndarray, edge_index: np.ndarray, n_vertices: int):
+    """Which edges and vertices of a mesh are flat (``dem._mesh_kernels``: no contact of their own beside a
+    coplanar face): an edge shared by two triangles within FLAT_DEG of coplanar; a vertex, not on an open
+    edge, whose triangles all lie within FLAT_DEG / 2 of their mean normal. ``edge_index``: the (3 T,)
+    edge id of each directed edge (``edges`` order). Returns two bool arrays, (E,) and (V,)."""
+    from ._mesh_kernels import FLAT_DEG
+
+    ne = int(edge_index.max()) + 1
+    count = np.bincount(edge_index, minlength=ne)
+    nsum = np.zeros((ne, 3))
+    np.add.at(nsum, edge_index, np.tile(normals, (3, 1)))
+    # two unit normals: |n1 + n2|^2 = 2 + 2 cos(angle between them)
+    flat_e = (count == 2) & (0.5 * np.einsum("ij,ij->i", nsum, nsum) - 1.0 > math.cos(math.radians(FLAT_DEG)))
+    nv = np.zeros((n_vertices, 3))
+    for k in range(3):
+        np.add.at(nv, triangles[:, k], normals)
+    norm = np.linalg.norm(nv, axis=1)
+    mean = nv / np.where(norm > 0, norm, 1.0)[:, None]
+    least = np.full(n_vertices, np.inf)
+    for k in range(3):
+        np.minimum.at(least, triangles[:, k], np.einsum("ij,ij->i", normals, mean[triangles[:, k]]))
+    flat_v = least > math.cos(math.radians(0.5 * FLAT_DEG))
+    e = edges(triangles)
+    open_e = count[edge_index] == 1
+    flat_v[e[open_e, 0]] = False
+    flat_v[e[open_e, 1]] = False
+    return flat_e, flat_v
 
 
 def build_mesh_set(meshes, material_index: dict, reach_m: float, max_cells: int = 2_000_000) -> MeshSet:
@@ -323,7 +353,8 @@ def build_mesh_set(meshes, material_index: dict, reach_m: float, max_cells: int 
         einv = einv.ravel()
         nt = t.shape[0]
         eid = np.column_stack([einv[:nt], einv[nt:2 * nt], einv[2 * nt:]]) + ebase
-        topo.append(np.column_stack([np.full(nt, m_idx), eid, t + vbase]).astype(np.int32))
+        flat_e, flat_v = flat_features(n, t, einv, m.vertices_m.shape[0])
+        topo.append(np.column_stack([np.full(nt, m_idx), eid, t + vbase, flat_e[eid - ebase], flat_v[t]]).astype(np.int32))
         vbase += m.vertices_m.shape[0]
         ebase += int(einv.max()) + 1
         lo = c.min(axis=(0, 1)) - reach_m

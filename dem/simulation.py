@@ -339,6 +339,12 @@ class Simulation:
         if self.spec_t.shape[1] < len(K.PAIR_TYPES):    # saved before the mesh pair types of the spectra
             shape = (self.spec_t.shape[0], len(K.PAIR_TYPES) - self.spec_t.shape[1]) + self.spec_t.shape[2:]
             self.spec_t = np.concatenate([self.spec_t, np.zeros(shape)], axis=1)
+        ms = self.__dict__.get("mesh_set")
+        if ms is not None and ms.topo.shape[1] < 13:     # saved before flat edges and vertices were marked
+            from .mesh import build_mesh_set
+
+            idx = {name: k for k, name in enumerate(self.material_names)}
+            ms.topo = build_mesh_set(ms.meshes, idx, reach_m=ms.reach_m).topo if ms.meshes else np.zeros((0, 13), np.int32)
 
     def _set_meshes(self, meshes, rmax):
         """The mesh walls (:mod:`dem.mesh`) as the kernels take them; per-particle contact slots free."""

@@ -127,6 +127,43 @@ def test_a_sphere_over_a_shared_vertex_or_edge_of_a_flat_patch_has_one_contact()
     assert n == 1 and cf[0, 0] == pytest.approx(delta, rel=1e-9)
 
 
+def test_a_sphere_near_the_centre_of_a_wide_fan_has_one_contact():
+    """A shaft's cap or a disc from CAD: 48 triangles around one vertex. Over the centre every triangle
+    reports that vertex (48 candidates, more than MESH_CAND rows: the run used to stop); 1 mm off it, the
+    far triangles' radial edges come within the radius and were kept beside the face (four contacts, 2.3 x
+    the Hertz force of the one overlap). The fan's edges and centre are flat features: one contact, the
+    plane's overlap, wherever the sphere stands."""
+    sectors, delta = 48, 1e-5
+    assert sectors > MK.MESH_CAND
+    fan = _floor_fan(sectors=sectors, radius=0.04)
+    for x, z in [(0.0, 0.0), (0.001, 0.0005), (0.0003, -0.0002), (0.005, 0.002)]:
+        n, ci, cf = _candidates(fan, (x, R - delta, z), R)
+        assert n == 1, (x, z, ci)
+        assert cf[0, 0] == pytest.approx(delta, rel=1e-6)
+        assert cf[0, 1:4] == pytest.approx([0.0, 1.0, 0.0], abs=1e-9)
+
+
+def test_flat_features_are_the_edges_and_vertices_inside_flat_patches():
+    from milltwin.dem.mesh import edges, flat_features
+
+    import trimesh
+
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0)).subdivide()
+    m = make_mesh("box", np.asarray(box.vertices), np.asarray(box.faces), "steel", closed=True)
+    t = m.triangles.astype(np.int64)
+    _, inv = np.unique(np.sort(edges(t), axis=1), axis=0, return_inverse=True)
+    inv = inv.ravel()
+    flat_e, flat_v = flat_features(m.normals(), t, inv, len(m.vertices_m))
+    e = np.sort(edges(t), axis=1)
+    mid = 0.5 * (m.vertices_m[e[:, 0]] + m.vertices_m[e[:, 1]])
+    # an edge of the cube has its midpoint on two faces of the cube (two coordinates at +-0.5): sharp
+    on_cube_edge = np.sum(np.isclose(np.abs(mid), 0.5), axis=1) >= 2
+    assert np.all(flat_e[inv] == ~on_cube_edge)
+    # a vertex is flat unless it lies on an edge of the cube (two or three coordinates at +-0.5)
+    on_edge_v = np.sum(np.isclose(np.abs(m.vertices_m), 0.5), axis=1) >= 2
+    assert np.all(flat_v == ~on_edge_v) and flat_v.any()
+
+
 def _corner(convex: bool):
     """Two unit squares meeting at the edge x = y = 0 along z: a floor (normal +y) and a wall (normal +x);
     concave (a valley: floor at x > 0, wall at y > 0) or convex (a ridge: top at x < 0, side at y < 0)."""
