@@ -1060,7 +1060,10 @@ def _mesh_forces(lo, hi, th, mk, pos, vel, omg, radius, mass, inertia, mat, kind
             over += nc - nslots
             nc = nslots
         if over > 0:
-            mk.lost[th] += over             # counted, never silent: the caller stops the run
+            mk.lost[th, 0] += over          # counted, never silent: the caller stops the run
+            if nc + over > mk.lost[th, 2]:
+                mk.lost[th, 1] = i_
+                mk.lost[th, 2] = nc + over
         if nc == 0 and m_slot[i, 0] == -1:
             continue
         # tangential history: the same triangle, else one sharing a vertex with it (slid over a joint)

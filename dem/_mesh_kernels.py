@@ -49,13 +49,15 @@ MeshArrays = namedtuple("MeshArrays", (
     "c_i",          # (threads, MESH_CAND, 3) int64 scratch: triangle, feature, mesh
     "c_f",          # (threads, MESH_CAND, 7) scratch: overlap, normal, contact point
     "wh",           # (threads, MESH_CAND, hist_cols) scratch: new histories
-    "lost",         # (threads,) int64 mesh contacts not computed: beyond MESH_CAND candidates or MESH_SLOTS contacts
+    "lost",         # (threads, 3) int64 mesh contacts not computed (beyond MESH_CAND candidates or MESH_SLOTS
+                    # contacts), the particle with the most features at once, and how many
 ))
 """The mesh walls' arrays as the kernels take them (one argument instead of seventeen); built by
 :class:`dem.simulation.Simulation` from a :class:`dem.mesh.MeshSet`."""
 
-MESH_SLOTS = 6          # mesh contacts kept per particle (a ball in a corner of three faces needs 3)
-MESH_CAND = 24          # candidate features per particle before deduplication
+MESH_SLOTS = 10         # mesh contacts kept per particle (a ball in a corner of three faces needs 3, in the
+                        # tip of an n-sided funnel n)
+MESH_CAND = 48          # candidate features per particle before deduplication
 FLAT_DEG = 1.0          # [deg] an edge whose two triangles meet within this of coplanar, or a vertex whose
                         # triangles all lie within half of it of their mean plane, is flat (see mesh_candidates)
 FLAT_COS = math.cos(math.radians(FLAT_DEG))

@@ -334,8 +334,18 @@ class Simulation:
             self.gravity_vec = np.array([0.0, -self.gravity, 0.0])
             self.shell_turns = 1.0
             self._set_meshes([], 0.5 * float(self.radius.max()))
-        if "mesh_lost" not in self.__dict__:        # saved before lost mesh contacts were counted
-            self.mesh_lost = np.zeros(self.nthreads, np.int64)
+        if "mesh_lost" not in self.__dict__ or self.mesh_lost.ndim == 1:   # saved before lost mesh contacts
+            self.mesh_lost = np.zeros((self.nthreads, 3), np.int64)         # were counted, or named
+        if "mesh_slot" in self.__dict__ and self.mesh_slot.shape[1] < MK.MESH_SLOTS:
+            # saved with fewer mesh contact slots or candidate rows: the same contacts, more room
+            pad = MK.MESH_SLOTS - self.mesh_slot.shape[1]
+            self.mesh_slot = np.concatenate([self.mesh_slot, np.full((self.n, pad), -1, np.int32)], axis=1)
+            self.mesh_hist = np.concatenate([self.mesh_hist, np.zeros((self.n, pad, self.mesh_hist.shape[2]))], axis=1)
+        if "mesh_scr_i" in self.__dict__ and self.mesh_scr_i.shape[1] < MK.MESH_CAND:
+            nt = self.mesh_scr_i.shape[0]
+            self.mesh_scr_i = np.zeros((nt, MK.MESH_CAND, 3), np.int64)
+            self.mesh_scr_f = np.zeros((nt, MK.MESH_CAND, 7))
+            self.mesh_scr_h = np.zeros((nt, MK.MESH_CAND, self.mesh_scr_h.shape[2]))
         if self.spec_t.shape[1] < len(K.PAIR_TYPES):    # saved before the mesh pair types of the spectra
             shape = (self.spec_t.shape[0], len(K.PAIR_TYPES) - self.spec_t.shape[1]) + self.spec_t.shape[2:]
             self.spec_t = np.concatenate([self.spec_t, np.zeros(shape)], axis=1)
@@ -364,7 +374,7 @@ class Simulation:
         self.mesh_scr_i = np.zeros((nt, MK.MESH_CAND, 3), np.int64)
         self.mesh_scr_f = np.zeros((nt, MK.MESH_CAND, 7))
         self.mesh_scr_h = np.zeros((nt, MK.MESH_CAND, self.hist_cols))
-        self.mesh_lost = np.zeros(nt, np.int64)
+        self.mesh_lost = np.zeros((nt, 3), np.int64)
         MK.update_poses(ms.motion, self.mesh_angles, 0.0, 0.0, self.mesh_pose)
 
     def set_meshes(self, meshes):
@@ -602,14 +612,17 @@ class Simulation:
             if status == K.STATUS_NONFINITE:
                 raise SimulationError(f"a contact force became non-finite at t = {self.time_s:.4f} s; "
                                       f"the time step {self.dt:.3e} s is unstable for this case")
-            lost = int(self.mesh_lost.sum())
+            lost = int(self.mesh_lost[:, 0].sum())
             if lost:
+                worst = self.mesh_lost[int(np.argmax(self.mesh_lost[:, 2]))]
+                i, most = int(worst[1]), int(worst[2])
                 self.mesh_lost[:] = 0
+                where = ", ".join(f"{v:.4f}" for v in self.pos[i])
                 raise SimulationError(
                     f"{lost} ball-mesh contacts could not be computed by t = {self.time_s:.4f} s: a ball touched more "
                     f"than {MK.MESH_SLOTS} features of the mesh walls at once (or {MK.MESH_CAND} before merging "
-                    f"shared edges and vertices); the mesh's triangles are too small for the balls: coarsen it "
-                    f"(triangles at least a ball radius across)")
+                    f"shared edges and vertices; the most: {most}, ball {i}, now at ({where}) m); the mesh's "
+                    f"triangles are too small for the balls: coarsen it (triangles at least a ball radius across)")
             r = np.hypot(self.pos[:, 0], self.pos[:, 1])
             if not np.all(np.isfinite(self.pos)) or r.max() > R_escape:
                 raise SimulationError(f"a particle left the drum through the liner at t = {self.time_s:.4f} s; "

@@ -128,12 +128,12 @@ def test_a_sphere_over_a_shared_vertex_or_edge_of_a_flat_patch_has_one_contact()
 
 
 def test_a_sphere_near_the_centre_of_a_wide_fan_has_one_contact():
-    """A shaft's cap or a disc from CAD: 48 triangles around one vertex. Over the centre every triangle
-    reports that vertex (48 candidates, more than MESH_CAND rows: the run used to stop); 1 mm off it, the
-    far triangles' radial edges come within the radius and were kept beside the face (four contacts, 2.3 x
-    the Hertz force of the one overlap). The fan's edges and centre are flat features: one contact, the
-    plane's overlap, wherever the sphere stands."""
-    sectors, delta = 48, 1e-5
+    """A shaft's cap or a disc from CAD: many triangles around one vertex (48 on the Vertimill's shaft; more
+    here than MESH_CAND). Over the centre every triangle reports that vertex (more candidates than rows:
+    the run used to stop); 1 mm off it, the far triangles' radial edges come within the radius and were kept
+    beside the face (four contacts on the 48-triangle cap, 2.3 x the Hertz force of the one overlap). The
+    fan's edges and centre are flat features: one contact, the plane's overlap, wherever the sphere stands."""
+    sectors, delta = MK.MESH_CAND + 16, 1e-5
     assert sectors > MK.MESH_CAND
     fan = _floor_fan(sectors=sectors, radius=0.04)
     for x, z in [(0.0, 0.0), (0.001, 0.0005), (0.0003, -0.0002), (0.005, 0.002)]:
@@ -612,12 +612,12 @@ def test_a_simulation_pickled_before_mesh_walls_resumes_bit_identically(builders
 
 
 def test_a_ball_touching_more_mesh_faces_than_its_contact_slots_stops_the_run(builders):
-    """Contacts beyond MK.MESH_SLOTS are never dropped silently: a ball pressed into the tip of an 8-sided
-    funnel touches its 8 faces at once (8 face contacts, none shared: each face's closest point lies inside
-    it), and the run stops with an error that says so, before any step is kept."""
+    """Contacts beyond MK.MESH_SLOTS are never dropped silently: a ball pressed into the tip of an n-sided
+    funnel (n = MESH_SLOTS + 2) touches its n faces at once (n face contacts, none shared: each face's
+    closest point lies inside it), and the run stops with an error that says so and names the ball."""
     from milltwin.millbase.errors import SimulationError
 
-    n, rim = 8, 0.02
+    n, rim = MK.MESH_SLOTS + 2, 0.02
     ring = [(rim * math.cos(2 * math.pi * k / n), rim, rim * math.sin(2 * math.pi * k / n)) for k in range(n)]
     v = np.array([(0.0, 0.0, 0.0)] + ring)
     tris = np.array([[0, 1 + (k + 1) % n, 1 + k] for k in range(n)])
@@ -627,7 +627,7 @@ def test_a_ball_touching_more_mesh_faces_than_its_contact_slots_stops_the_run(bu
     assert np.all(m.normals()[:, 1] > 0.5)          # the faces look up and in, at the ball
     assert n > MK.MESH_SLOTS
     case = _with_mesh(builders, m, restitution=0.3, E=E)
-    # the 45 degree faces are R from a centre at R sqrt 2 above the tip: a little lower overlaps all eight
+    # the 45 degree faces are R from a centre at R sqrt 2 above the tip: a little lower overlaps all n
     sim = builders.make_sim(case, [(0.0, 0.95 * R * math.sqrt(2.0), 0.0)], [(0.0, 0.0, 0.0)], gravity=9.81)
-    with pytest.raises(SimulationError, match="could not be computed"):
+    with pytest.raises(SimulationError, match=rf"could not be computed.*the most: {n}, ball 0"):
         sim.run(5, 0.0)
