@@ -34,10 +34,8 @@ from numba import njit
 
 from milltwin.millbase.errors import InputError, SimulationError
 
+from ._mesh_kernels import F_FACE, closest_on_triangle
 from .mesh import WallMesh, check_mesh, edges, signed_volume_m3, vertex_normals
-
-# feature codes of the closest point on a triangle abc
-_V_A, _V_B, _V_C, _E_AB, _E_BC, _E_CA, _FACE = range(7)
 
 GRID_POINTS_MAX = 40_000_000   # grid nodes at most (about 1 GB of work arrays)
 REMESH_ITERATIONS = 10         # of the isotropic re-meshing (its authors' default)
@@ -45,42 +43,20 @@ FEATURE_DEG = 30.0             # dihedral angle [deg] above which an edge of the
 
 
 @njit(cache=True, inline="always", error_model="numpy", nogil=True)
-def _closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
-    """Closest point of triangle abc to p, as barycentric weights (wa, wb, wc) and the feature it lies on
-    (Ericson 2005, "Real-Time Collision Detection", Sec. 5.1.5)."""
-    abx, aby, abz = bx - ax, by - ay, bz - az
-    acx, acy, acz = cx - ax, cy - ay, cz - az
-    apx, apy, apz = px - ax, py - ay, pz - az
-    d1 = abx * apx + aby * apy + abz * apz
-    d2 = acx * apx + acy * apy + acz * apz
-    if d1 <= 0.0 and d2 <= 0.0:
-        return 1.0, 0.0, 0.0, _V_A
-    bpx, bpy, bpz = px - bx, py - by, pz - bz
-    d3 = abx * bpx + aby * bpy + abz * bpz
-    d4 = acx * bpx + acy * bpy + acz * bpz
-    if d3 >= 0.0 and d4 <= d3:
-        return 0.0, 1.0, 0.0, _V_B
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        v = d1 / (d1 - d3)
-        return 1.0 - v, v, 0.0, _E_AB
-    cpx, cpy, cpz = px - cx, py - cy, pz - cz
-    d5 = abx * cpx + aby * cpy + abz * cpz
-    d6 = acx * cpx + acy * cpy + acz * cpz
-    if d6 >= 0.0 and d5 <= d6:
-        return 0.0, 0.0, 1.0, _V_C
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        w = d2 / (d2 - d6)
-        return 1.0 - w, 0.0, w, _E_CA
-    va = d3 * d6 - d5 * d4
-    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
-        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return 0.0, 1.0 - w, w, _E_BC
-    denom = 1.0 / (va + vb + vc)
-    v = vb * denom
-    w = vc * denom
-    return 1.0 - v - w, v, w, _FACE
+def _barycentric(qx, qy, qz, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Weights (wa, wb, wc) of a point q of triangle abc."""
+    v0x, v0y, v0z = bx - ax, by - ay, bz - az
+    v1x, v1y, v1z = cx - ax, cy - ay, cz - az
+    v2x, v2y, v2z = qx - ax, qy - ay, qz - az
+    d00 = v0x * v0x + v0y * v0y + v0z * v0z
+    d01 = v0x * v1x + v0y * v1y + v0z * v1z
+    d11 = v1x * v1x + v1y * v1y + v1z * v1z
+    d20 = v2x * v0x + v2y * v0y + v2z * v0z
+    d21 = v2x * v1x + v2y * v1y + v2z * v1z
+    inv = 1.0 / (d00 * d11 - d01 * d01)
+    wb = (d11 * d20 - d01 * d21) * inv
+    wc = (d00 * d21 - d01 * d20) * inv
+    return 1.0 - wb - wc, wb, wc
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -112,12 +88,9 @@ def _band_fields(verts, tris, face_n, edge_pn, vert_pn, depth_v, scale, origin, 
                 base = (i * ny + j) * nz
                 for k in range(lo[2], hi[2] + 1):
                     pz = origin[2] + k * h
-                    wa, wb, wc, feat = _closest_on_triangle(px, py, pz, verts[a, 0], verts[a, 1], verts[a, 2],
-                                                            verts[b, 0], verts[b, 1], verts[b, 2],
-                                                            verts[c, 0], verts[c, 1], verts[c, 2])
-                    qx = wa * verts[a, 0] + wb * verts[b, 0] + wc * verts[c, 0]
-                    qy = wa * verts[a, 1] + wb * verts[b, 1] + wc * verts[c, 1]
-                    qz = wa * verts[a, 2] + wb * verts[b, 2] + wc * verts[c, 2]
+                    qx, qy, qz, feat = closest_on_triangle(px, py, pz, verts[a, 0], verts[a, 1], verts[a, 2],
+                                                           verts[b, 0], verts[b, 1], verts[b, 2],
+                                                           verts[c, 0], verts[c, 1], verts[c, 2])
                     rx = px - qx
                     ry = py - qy
                     rz = pz - qz
@@ -125,21 +98,20 @@ def _band_fields(verts, tris, face_n, edge_pn, vert_pn, depth_v, scale, origin, 
                     q = base + k
                     if d2 >= band * band:
                         continue
+                    wa, wb, wc = _barycentric(qx, qy, qz, verts[a, 0], verts[a, 1], verts[a, 2],
+                                              verts[b, 0], verts[b, 1], verts[b, 2], verts[c, 0], verts[c, 1], verts[c, 2])
                     mm = math.sqrt(d2) - (wa * da + wb * db + wc * dc)
                     if mm < m_best[q]:
                         m_best[q] = mm
                     if d2 < d2_best[q]:
                         d2_best[q] = d2
-                        if feat == _FACE:
+                        # (feature codes of closest_on_triangle: 0 face, 1..3 edges ab, bc, ca, 4..6 vertices)
+                        if feat == F_FACE:
                             nxx, nyy, nzz = face_n[t, 0], face_n[t, 1], face_n[t, 2]
-                        elif feat == _E_AB:
-                            nxx, nyy, nzz = edge_pn[t, 0, 0], edge_pn[t, 0, 1], edge_pn[t, 0, 2]
-                        elif feat == _E_BC:
-                            nxx, nyy, nzz = edge_pn[t, 1, 0], edge_pn[t, 1, 1], edge_pn[t, 1, 2]
-                        elif feat == _E_CA:
-                            nxx, nyy, nzz = edge_pn[t, 2, 0], edge_pn[t, 2, 1], edge_pn[t, 2, 2]
+                        elif feat <= 3:
+                            nxx, nyy, nzz = edge_pn[t, feat - 1, 0], edge_pn[t, feat - 1, 1], edge_pn[t, feat - 1, 2]
                         else:
-                            vv = a if feat == _V_A else (b if feat == _V_B else c)
+                            vv = tris[t, feat - 4]
                             nxx, nyy, nzz = vert_pn[vv, 0], vert_pn[vv, 1], vert_pn[vv, 2]
                         sgn[q] = 1 if rx * nxx + ry * nyy + rz * nzz > 0.0 else -1
 
