@@ -34,7 +34,7 @@ from numba import njit, prange
 
 from milltwin.millbase.table_schema import PAIR_TYPES, SPECTRUM_COMPONENTS as SPEC_COMPONENTS  # noqa: F401
 
-from ._mesh_kernels import MESH_SLOTS, _owns_vertex, mesh_candidates, update_poses  # noqa: F401
+from ._mesh_kernels import COPLANAR_COS, MESH_SLOTS, _owns_vertex, mesh_candidates, update_poses  # noqa: F401
 
 # Threading layer: OpenMP first. A step of a few thousand particles takes well under a millisecond and
 # opens two parallel regions, so the cost of opening one decides how far two threads get: on the 2-core
@@ -116,9 +116,6 @@ D_ELASTIC_E = 4       # elastic energy stored in normal springs [J] (only when a
 D_DISP2 = 5           # largest squared displacement since the list build after a merged drift [m^2]
 N_DIAG = 6
 
-# Two liner faces whose normals differ by less than 10 degrees count as one contact (a joint of the
-# polygonal shell), see compute_forces.
-COPLANAR_COS = 0.984807753012208
 
 
 # atan(t) on [0, 1] as t P(t^2), P of degree 6: the minimax fit (Lawson's iteration on 40,000 nodes) of

@@ -6,7 +6,8 @@ Closest point of a triangle to a point: the Voronoi-region walk of Ericson, *Rea
 vertices).
 
 Deduplication, per particle (the behaviour of LIGGGHTS' mesh walls; Kloss et al., Prog. Comput. Fluid
-Dyn. 12 (2012) 140-152): every triangle within reach reports its closest feature; faces are kept; an edge
+Dyn. 12 (2012) 140-152): every triangle within reach reports its closest feature; faces are kept, but of
+two faces of one mesh within 10 degrees of parallel only the deeper (as the 2D liner's joints); an edge
 is kept unless a kept face's triangle owns it, or the same edge (by its global id) is already kept; a vertex
 is kept unless a kept face or edge belongs to a triangle that owns it, or the same vertex is already kept.
 A particle over the joint of two coplanar triangles then has one contact, not two (its force is continuous
@@ -61,6 +62,10 @@ MESH_CAND = 48          # candidate features per particle before deduplication
 FLAT_DEG = 1.0          # [deg] an edge whose two triangles meet within this of coplanar, or a vertex whose
                         # triangles all lie within half of it of their mean plane, is flat (see mesh_candidates)
 FLAT_COS = math.cos(math.radians(FLAT_DEG))
+# Two wall faces whose normals differ by less than 10 degrees count as one contact, the deeper (a joint of a
+# polygonal shell, or of a re-meshed surface's facets): the 2D liner's rule (dem._kernels._liner_forces) and
+# the mesh's (mesh_candidates)
+COPLANAR_COS = 0.984807753012208
 F_FACE = 0              # feature codes: 0 face, 1..3 edges ab, bc, ca, 4..6 vertices a, b, c
 FRONT_TOL = 1e-12       # [m] a centre this far behind a triangle's plane is on its back side
 
@@ -270,6 +275,22 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
                 continue
             t = c_i[k, 0]
             ok = True
+            if level == 0:
+                # two faces of one mesh at a nearly flat joint (a concave kink of a few degrees, where the
+                # sphere's centre projects inside both): one contact, the deeper, so that the force stays
+                # continuous across the joint and is not doubled
+                for j in range(keep):
+                    if c_i[j, 2] == c_i[k, 2] and (c_f[j, 1] * c_f[k, 1] + c_f[j, 2] * c_f[k, 2]
+                                                   + c_f[j, 3] * c_f[k, 3]) > COPLANAR_COS:
+                        ok = False
+                        if c_f[k, 0] > c_f[j, 0]:
+                            for col in range(3):
+                                c_i[j, col] = c_i[k, col]
+                            for col in range(7):
+                                c_f[j, col] = c_f[k, col]
+                        break
+                if not ok:
+                    continue
             if level > 0 and topo[t, 6 + f] != 0:
                 # a flat feature where a face coplanar with its triangle is touched: that face's contact
                 for j in range(n_faces):

@@ -143,6 +143,28 @@ def test_a_sphere_near_the_centre_of_a_wide_fan_has_one_contact():
         assert cf[0, 1:4] == pytest.approx([0.0, 1.0, 0.0], abs=1e-9)
 
 
+def test_a_sphere_over_a_shallow_concave_kink_has_one_contact_the_deeper():
+    """Two faces meeting at 4 degrees, concave to the sphere (the facets of a polygonal drum, or of a
+    re-meshed surface): over the kink the centre projects inside both faces, and each face alone would give
+    a full contact (the force about doubled). As the 2D liner's joints: one contact, the deeper."""
+    a = math.radians(4.0)
+    # floor y = 0 for x < 0; for x > 0 a face rising at angle a (normal (-sin a, cos a, 0)): concave seen from +y
+    v = np.array([[-0.05, 0, -0.05], [-0.05, 0, 0.05], [0, 0, 0.05], [0, 0, -0.05],
+                  [0.05, 0.05 * math.tan(a), 0.05], [0.05, 0.05 * math.tan(a), -0.05]], float)
+    t = np.array([[0, 1, 2], [0, 2, 3], [3, 2, 4], [3, 4, 5]])
+    m = make_mesh("kink", v, t, "steel")
+    if m.normals()[0, 1] < 0:
+        m = make_mesh("kink", v, t[:, ::-1].copy(), "steel")
+    y = R - 1e-5                                   # 10 um into the floor plane
+    x = -0.5 * y * math.tan(a)                     # projects inside both faces (x < 0 < x cos a + y sin a)
+    assert x < 0 < x * math.cos(a) + y * math.sin(a)
+    d_floor = R - y
+    d_rise = R - (y * math.cos(a) - x * math.sin(a))
+    n, ci, cf = _candidates(m, (x, y, 0.0), R)
+    assert n == 1
+    assert cf[0, 0] == pytest.approx(max(d_floor, d_rise), rel=1e-9)
+
+
 def test_flat_features_are_the_edges_and_vertices_inside_flat_patches():
     from milltwin.dem.mesh import edges, flat_features
 
