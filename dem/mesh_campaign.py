@@ -30,7 +30,7 @@ from milltwin.millbase.errors import InputError, SimulationError
 from .campaign import load_resume_pickle
 from .case import MillCase
 from .mesh import MeshFoldedError, WallMesh, worn_mesh
-from .remesh import level_set_worn_mesh
+from .remesh import level_set_worn_mesh, remesh_edge_m
 from .simulation import Simulation, measure, simulate
 
 RESUME_FILE = "resume.pkl"
@@ -192,7 +192,10 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
                     # worn through somewhere (the node-moving scheme folds there): re-mesh the worn solid
                     # through a level set (dem.remesh); the triangles are new from this step on
                     try:
-                        new[w] = level_set_worn_mesh(current[w], rate_all[sel] * dt_op)
+                        # (to the new mesh's edge length at every step: a re-meshed surface's own edges,
+                        # slivers among them, would shrink it step by step)
+                        new[w] = level_set_worn_mesh(current[w], rate_all[sel] * dt_op,
+                                                     edge_m=remesh_edge_m(names[w]))
                     except SimulationError as exc2:
                         raise SimulationError(f"mesh wear campaign step {k + 1} of {snapshots}: {exc2}; steps "
                                               f"0-{k} are kept in {work}") from None

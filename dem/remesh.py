@@ -202,12 +202,30 @@ def _is_manifold(triangles: np.ndarray) -> bool:
     return True
 
 
+def _short_edge_m(mesh: WallMesh) -> float:
+    """The mesh's resolution: the 5th percentile of its edge lengths [m] (not the shortest: a re-meshed
+    surface has a few slivers, and a spacing from one of them asked for 10^19 grid nodes)."""
+    v, t = mesh.vertices_m, mesh.triangles
+    e = edges(t)
+    return float(np.quantile(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1), 0.05))
+
+
+def remesh_spacing_m(mesh: WallMesh) -> float:
+    """The default grid spacing for re-meshing ``mesh``: a sixth of its resolution (``_short_edge_m``)."""
+    return _short_edge_m(mesh) / 6.0
+
+
+def remesh_edge_m(mesh: WallMesh) -> float:
+    """The default edge length of a re-meshed ``mesh``: twice its resolution (``_short_edge_m``)."""
+    return 2.0 * _short_edge_m(mesh)
+
+
 def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None = None,
                         edge_m: float | None = None, info: dict | None = None) -> WallMesh:
     """The closed ``mesh`` after each triangle lost ``worn_volume_m3[t]`` [m^3], re-meshed through a level
-    set (module docstring). ``spacing_m``: the grid's spacing h (default: a sixth of the shortest edge,
-    coarser only where the grid would exceed GRID_POINTS_MAX nodes); ``edge_m``: the edge length of the
-    new triangles (default: twice the original's shortest edge; on the 1:10 Vertimill's flight, 12.5 mm
+    set (module docstring). ``spacing_m``: the grid's spacing h (default: a sixth of the 5th percentile of
+    the edge lengths, coarser only where the grid would exceed GRID_POINTS_MAX nodes); ``edge_m``: the edge
+    length of the new triangles (default: twice that percentile; on the 1:10 Vertimill's flight, 12.5 mm
     edges gave 6.5 k triangles from 1.9 k, within 1.5 mm of the level set for 99 % of the vertices, and
     6.3 mm edges 22 k within 0.9 mm). ``info``: filled with the grid, the depth scale, the triangle counts,
     the vertices' deviation from the level-set surface (median, 99 %, largest) and the final volume
@@ -233,25 +251,24 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
     if target_vol <= 0:
         raise SimulationError(f"mesh {mesh.name}: the worn volume {w.sum():.4g} m^3 is the whole part "
                               f"({vol0:.4g} m^3)")
-    e = edges(t0)
-    elen = np.linalg.norm(v0[e[:, 0]] - v0[e[:, 1]], axis=1)
     lo, hi = v0.min(axis=0), v0.max(axis=0)
     depth = vertex_depths_m(mesh, w)
-    h = float(spacing_m) if spacing_m is not None else float(elen.min()) / 6.0
+    h = float(spacing_m) if spacing_m is not None else remesh_spacing_m(mesh)
     if not (math.isfinite(h) and h > 0):
         raise InputError("remesh spacing_m", spacing_m, "must be > 0 [m]")
     # a band wide enough for the deepest wear after the largest depth scale of the secant steps
     band = 1.5 * float(depth.max()) + 3.0 * h
     while True:
         pad = band + 2.0 * h
-        shape = np.ceil((hi - lo + 2.0 * pad) / h).astype(np.int64) + 1
-        if int(np.prod(shape)) <= GRID_POINTS_MAX or spacing_m is not None:
+        nodes = float(np.prod(np.ceil((hi - lo + 2.0 * pad) / h) + 1.0))     # (in floats: no overflow)
+        if nodes <= GRID_POINTS_MAX or spacing_m is not None:
             break
         h *= 1.25
         band = 1.5 * float(depth.max()) + 3.0 * h
-    if int(np.prod(shape)) > GRID_POINTS_MAX:
-        raise InputError("remesh spacing_m", spacing_m, f"gives {int(np.prod(shape))} grid nodes; at most "
+    if nodes > GRID_POINTS_MAX:
+        raise InputError("remesh spacing_m", spacing_m, f"gives {nodes:.3g} grid nodes; at most "
                          f"{GRID_POINTS_MAX}: give a coarser spacing")
+    shape = np.ceil((hi - lo + 2.0 * pad) / h).astype(np.int64) + 1
     origin = lo - pad
     fn, edge_pn, vert_pn = pseudonormals(v0, t0)
     npts = int(np.prod(shape))
@@ -317,7 +334,7 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
     # back to the original's resolution: quadric decimation of the marching-cubes surface, then isotropic
     # re-meshing (Botsch & Kobbelt 2004, through gpytoolbox) to edges of ``edge_m``, projected on it, its
     # creases (dihedral angle above FEATURE_DEG) kept as feature lines
-    edge_m = float(edge_m) if edge_m is not None else 2.0 * float(elen.min())
+    edge_m = float(edge_m) if edge_m is not None else remesh_edge_m(mesh)
     mc_verts, mc_faces = verts, faces
     c = verts[faces]
     area1 = float(np.sum(0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)))

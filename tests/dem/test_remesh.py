@@ -108,6 +108,13 @@ def test_the_screw_flight_that_folds_is_re_meshed_with_its_volume():
     zb = 0.02 + 0.165 * phin[mid] / (2 * math.pi)                       # the new flight's bottom face there
     assert np.all((cn[mid, 2] > zb + 0.0005 - 0.001) & (cn[mid, 2] < zb + 0.012 - 0.0005 + 0.001))
     assert info["triangles"] > 0 and info["level_set_triangles"] > info["triangles"]
+    # a re-meshed surface has slivers (edges of micrometres); its default grid spacing comes from the 5th
+    # percentile of its edges, not the shortest (from which a second re-meshing asked for 10^19 nodes)
+    from milltwin.dem.remesh import remesh_spacing_m
+
+    e = new.vertices_m[np.concatenate([new.triangles[:, [0, 1]], new.triangles[:, [1, 2]], new.triangles[:, [2, 0]]])]
+    shortest = np.linalg.norm(e[:, 0] - e[:, 1], axis=1).min()
+    assert remesh_spacing_m(new) > max(shortest, 1e-4)
 
 
 def test_bad_input_is_refused():
@@ -118,3 +125,7 @@ def test_bad_input_is_refused():
         level_set_worn_mesh(m, np.full(m.n_triangles, m.enclosed_volume_m3()))
     with pytest.raises(InputError, match="spacing_m"):
         level_set_worn_mesh(m, np.zeros(m.n_triangles), spacing_m=-1.0)
+    # a spacing whose grid would not fit: refused before anything is allocated (counted in floats: 4e18
+    # nodes overflowed the integer count)
+    with pytest.raises(InputError, match="grid nodes"):
+        level_set_worn_mesh(m, np.zeros(m.n_triangles), spacing_m=1e-8)
