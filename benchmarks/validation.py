@@ -569,7 +569,11 @@ def seed001_rows() -> list[Row]:
         ok = all(_separated(P[k + 1], P[k], se[k + 1], se[k]) and P[k + 1] > P[k] for k in range(len(P) - 1))
         rows.append(Row("Power rises with the agitator speed (87, 130, 190 rpm)", "seed 001 Sec. 4.1.2, Fig. 12",
                         "rises", " / ".join(f"{p:.0f} ± {s:.0f} W" for p, s in zip(P, se)), "rises" if ok else "does not",
-                        "each step up by 2 standard errors", verdict(ok), "benchmarks/vertimill.md; " + case_note))
+                        "each step up by 2 standard errors", verdict(ok), "benchmarks/vertimill.md; " + case_note
+                        + (". Measured 2026-12-20, before the mesh-contact fixes of 2026-12-25 (flat features of the "
+                           "shaft's cap, faces at a shallow kink counted once, room for 10 contacts: "
+                           "BENCHMARKS.md); not measured again since" if "Measured 2026-12-20" in (BENCH / "vertimill.md").read_text()
+                           else "")))
         v = [x["mean_speed_m_s"] for x in r]
         ok = all(v[k + 1] > v[k] for k in range(len(v) - 1))
         rows.append(Row("The media's mean speed rises with the agitator speed", "seed 001 Sec. 4.1.2, Fig. 12",
@@ -619,12 +623,18 @@ def seed001_rows() -> list[Row]:
                         "more wear than surface share in the outer third", verdict(ok),
                         "new screw at 87 rpm (benchmarks/vertimill_campaign, step 0's mesh_wear_00.csv): the wear per "
                         "triangle of the flight. The base turn as a whole wears less per area than the intermediate "
-                        "(row above); its leading end plows the slow zone above the floor and wears deepest, and it "
-                        "folds the mesh first in a wear campaign (a 10 % step took 13.7 mm there off the 12 mm plate)"))
+                        "(row above); its leading end plows the slow zone above the floor and wears deepest: a 10 % "
+                        "campaign step wears through the 12 mm plate there, and the campaign re-meshes the flight "
+                        "(dem.remesh); on 2026-12-25 the step after that, on the re-meshed flight, stopped with a "
+                        "ball pushed through the thinned leading end (overlap 0.97 of a radius; BENCHMARKS.md)"))
     f = BENCH / "vertimill_campaign.json"
     if f.exists():
         d = json.loads(f.read_text())
         fi = d["intermediate_at_fit"]
+        cj = BENCH / "vertimill_campaign" / "campaign.json"
+        remeshed = json.loads(cj.read_text()).get("remeshed_steps", {}).get("screw_flight", []) if cj.exists() else []
+        remesh_note = (f"the flight re-meshed where it wore through at step(s) {', '.join(map(str, remeshed))} "
+                       "(dem.remesh)" if remeshed else "no step wore through the flight")
         ok = abs(fi - d["plant"]["intermediate"]) <= 0.10
         rows.append(Row("Intermediate screw liner's remaining volume when the base has 35.5 % left (3000 h), with one "
                         "time scale fitted on the base", "seed 001 Sec. 4.3, Figs. 19, 21", "about 67 %",
@@ -632,9 +642,8 @@ def seed001_rows() -> list[Row]:
                         "10 points: the plant added media late in the liner's life to hold power, which the seed names as "
                         "the cause of its own intermediate-part misfit (Sec. 4.3)", verdict(ok),
                         f"benchmarks/vertimill_campaign.md: the flight worn in steps at 87 rpm to "
-                        f"{100 * d['rows'][-1]['worn_fraction']:.0f} % of its volume, the base's 35.5 % {d['fit_how']} "
-                        "(far: a deeper campaign folds the mesh at the flight's leading end until worn meshes are "
-                        "re-meshed). The miss follows the row above: here the intermediate turn wears faster"))
+                        f"{100 * d['rows'][-1]['worn_fraction']:.0f} % of its volume ({remesh_note}), the base's 35.5 % "
+                        f"{d['fit_how']}. The miss follows the row above: here the intermediate turn wears faster"))
         rows_ = d["rows"]
         p0, p1 = rows_[0]["net_power_W"], rows_[-1]["net_power_W"]
         s0, s1 = rows_[0]["net_power_se_W"], rows_[-1]["net_power_se_W"]
