@@ -555,6 +555,9 @@ def closed_mill_rows() -> list[Row]:
     return out
 
 
+MESH_CONTACT_FIXES_UTC = "2026-12-25 10:12"   # the last of the mesh-contact fixes (BENCHMARKS.md, 2026-12-25)
+
+
 def seed001_rows() -> list[Row]:
     """The 1:10 Vertimill (benchmarks/vertimill.py, benchmarks/vertimill_campaign.py)."""
     rows = []
@@ -570,10 +573,9 @@ def seed001_rows() -> list[Row]:
         rows.append(Row("Power rises with the agitator speed (87, 130, 190 rpm)", "seed 001 Sec. 4.1.2, Fig. 12",
                         "rises", " / ".join(f"{p:.0f} ± {s:.0f} W" for p, s in zip(P, se)), "rises" if ok else "does not",
                         "each step up by 2 standard errors", verdict(ok), "benchmarks/vertimill.md; " + case_note
-                        + (". Measured 2026-12-20, before the mesh-contact fixes of 2026-12-25 (flat features of the "
-                           "shaft's cap, faces at a shallow kink counted once, room for 10 contacts: "
-                           "BENCHMARKS.md); not measured again since" if "Measured 2026-12-20" in (BENCH / "vertimill.md").read_text()
-                           else "")))
+                        + (". Measured before the mesh-contact fixes of 2026-12-25 (flat features of the shaft's cap, "
+                           "faces at a shallow kink counted once, room for 10 contacts: BENCHMARKS.md)"
+                           if d.get("measured_utc", "2026-12-20") < MESH_CONTACT_FIXES_UTC else "")))
         v = [x["mean_speed_m_s"] for x in r]
         ok = all(v[k + 1] > v[k] for k in range(len(v) - 1))
         rows.append(Row("The media's mean speed rises with the agitator speed", "seed 001 Sec. 4.1.2, Fig. 12",
@@ -625,8 +627,7 @@ def seed001_rows() -> list[Row]:
                         "triangle of the flight. The base turn as a whole wears less per area than the intermediate "
                         "(row above); its leading end plows the slow zone above the floor and wears deepest: a 10 % "
                         "campaign step wears through the 12 mm plate there, and the campaign re-meshes the flight "
-                        "(dem.remesh); on 2026-12-25 the step after that, on the re-meshed flight, stopped with a "
-                        "ball pushed through the thinned leading end (overlap 0.97 of a radius; BENCHMARKS.md)"))
+                        "(dem.remesh; BENCHMARKS.md, the Vertimill campaign past the fold)"))
     f = BENCH / "vertimill_campaign.json"
     if f.exists():
         d = json.loads(f.read_text())

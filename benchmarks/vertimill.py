@@ -135,7 +135,9 @@ def main(argv=None) -> int:
     md = "\n".join(lines)
     out = ROOT / "benchmarks" / f"{tag}.md"
     _atomic(out, md.encode())
-    _atomic(ROOT / "benchmarks" / f"{tag}.json", json.dumps({"rows": rows, "plant_ratio": plant_ratio}, indent=1).encode())
+    measured = time.strftime("%Y-%m-%d %H:%M", time.gmtime())       # (benchmarks/validation.py reads it)
+    _atomic(ROOT / "benchmarks" / f"{tag}.json",
+            json.dumps({"rows": rows, "plant_ratio": plant_ratio, "measured_utc": measured}, indent=1).encode())
     print(md)
     return 0
 

@@ -7,9 +7,9 @@ vertices).
 
 Deduplication, per particle (the behaviour of LIGGGHTS' mesh walls; Kloss et al., Prog. Comput. Fluid
 Dyn. 12 (2012) 140-152): every triangle within reach reports its closest feature; faces are kept, but of
-two faces of one mesh within 10 degrees of parallel only the deeper (as the 2D liner's joints); an edge
-is kept unless a kept face's triangle owns it, or the same edge (by its global id) is already kept; a vertex
-is kept unless a kept face or edge belongs to a triangle that owns it, or the same vertex is already kept.
+two faces of one mesh within 10 degrees of parallel only the deeper (as the 2D liner's joints); an edge or a
+vertex reported by several triangles is stored once (by its global id); an edge is kept unless a kept face's
+triangle owns it; a vertex is kept unless a kept face or edge belongs to a triangle that owns it.
 A particle over the joint of two coplanar triangles then has one contact, not two (its force is continuous
 across the joint), a particle on a convex edge has one, and a particle in a concave corner has one per face.
 
@@ -220,7 +220,7 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
                 dup = False
                 for q in range(ncand):
                     fq = c_i[q, 1]
-                    if fq != F_FACE and (fq <= 3) == (f <= 3) and c_i[q, 2] == m and topo[c_i[q, 0], fq] == fid:
+                    if fq != F_FACE and (fq <= 3) == (f <= 3) and topo[c_i[q, 0], fq] == fid:   # (ids are global)
                         dup = True
                         break
                 if dup:
@@ -305,7 +305,7 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
                 for j in range(keep):
                     tj = c_i[j, 0]
                     fj = c_i[j, 1]
-                    if (fj == F_FACE and _owns_edge(topo, tj, eid)) or (fj >= 1 and fj <= 3 and topo[tj, fj] == eid):
+                    if fj == F_FACE and _owns_edge(topo, tj, eid):        # (no edge twice: see above)
                         ok = False
                         break
             elif level == 2:
@@ -319,7 +319,7 @@ def mesh_candidates(px, py, pz, ri, tri, topo, grid, cell_start, cell_items, pos
                         # edge ab (1), bc (2), ca (3): vertex columns 3 + fj and 4 + fj % 3
                         owned = topo[tj, 3 + fj] == vid or topo[tj, 4 + fj % 3] == vid
                     else:
-                        owned = topo[tj, fj] == vid
+                        owned = False              # (no vertex twice: see above)
                     if owned:
                         ok = False
                         break

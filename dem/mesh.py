@@ -105,8 +105,7 @@ class WallMesh:
         return n / np.linalg.norm(n, axis=1)[:, None]
 
     def areas_m2(self) -> np.ndarray:
-        c = self.corners()
-        return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+        return triangle_areas_m2(self.vertices_m, self.triangles)
 
     def with_vertices(self, vertices_m: np.ndarray) -> "WallMesh":
         """The same mesh with moved vertices (a worn liner)."""
@@ -120,6 +119,12 @@ class WallMesh:
                 "axis": list(self.axis), "centre": list(self.centre_m), "rpm": self.rpm,
                 "geometry": hashlib.sha256(np.round(self.vertices_m, 12).tobytes()
                                            + self.triangles.astype(np.int32).tobytes()).hexdigest()}
+
+
+def triangle_areas_m2(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(T,) the triangles' areas [m^2]."""
+    c = vertices[triangles]
+    return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
 
 
 def edges(triangles: np.ndarray) -> np.ndarray:
@@ -304,6 +309,20 @@ def empty_mesh_set() -> MeshSet:
                    0.0, np.zeros(1, np.int64))
 
 
+def edge_ids(triangles: np.ndarray) -> np.ndarray:
+    """(3 T,) the id of each directed edge of ``edges(triangles)``: the same for both directions of an edge."""
+    _, inv = np.unique(np.sort(edges(triangles), axis=1), axis=0, return_inverse=True)
+    return inv.ravel()
+
+
+def edge_normal_sums(normals: np.ndarray, edge_index: np.ndarray) -> np.ndarray:
+    """(E, 3) the sum of the unit normals of each edge's triangles (``edge_index`` from ``edge_ids``): an
+    edge's pseudonormal, and from its length the angle between its two faces."""
+    acc = np.zeros((int(edge_index.max()) + 1, 3))
+    np.add.at(acc, edge_index, np.tile(normals, (3, 1)))
+    return acc
+
+
 def flat_features(normals: np.ndarray, triangles: np.ndarray, edge_index: np.ndarray, n_vertices: int):
     """Which edges and vertices of a mesh are flat (``dem._mesh_kernels``: no contact of their own beside a
     coplanar face): an edge shared by two triangles within FLAT_DEG of coplanar; a vertex, not on an open
@@ -311,10 +330,8 @@ def flat_features(normals: np.ndarray, triangles: np.ndarray, edge_index: np.nda
     edge id of each directed edge (``edges`` order). Returns two bool arrays, (E,) and (V,)."""
     from ._mesh_kernels import FLAT_DEG
 
-    ne = int(edge_index.max()) + 1
-    count = np.bincount(edge_index, minlength=ne)
-    nsum = np.zeros((ne, 3))
-    np.add.at(nsum, edge_index, np.tile(normals, (3, 1)))
+    nsum = edge_normal_sums(normals, edge_index)
+    count = np.bincount(edge_index, minlength=len(nsum))
     # two unit normals: |n1 + n2|^2 = 2 + 2 cos(angle between them)
     flat_e = (count == 2) & (0.5 * np.einsum("ij,ij->i", nsum, nsum) - 1.0 > math.cos(math.radians(FLAT_DEG)))
     nv = np.zeros((n_vertices, 3))
@@ -349,8 +366,7 @@ def build_mesh_set(meshes, material_index: dict, reach_m: float, max_cells: int 
         n = m.normals()
         tri.append(np.concatenate([c, n[:, None, :]], axis=1))
         t = m.triangles.astype(np.int64)
-        _, einv = np.unique(np.sort(edges(t), axis=1), axis=0, return_inverse=True)
-        einv = einv.ravel()
+        einv = edge_ids(t)
         nt = t.shape[0]
         eid = np.column_stack([einv[:nt], einv[nt:2 * nt], einv[2 * nt:]]) + ebase
         flat_e, flat_v = flat_features(n, t, einv, m.vertices_m.shape[0])

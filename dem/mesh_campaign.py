@@ -6,9 +6,9 @@ operating time by the amount that removes the next equal share of their volume (
 ``snapshots`` steps; the ratio of that time to the simulated time measured is seed 003's acceleration
 factor C), moves their vertices by the worn depth (:func:`dem.mesh.worn_mesh`) or, where that would fold
 the surface (worn through a part thinner than the step's depth), re-meshes the worn solid through a level set
-(:func:`dem.remesh.level_set_worn_mesh`; the row's ``<mesh>_triangles`` changes and ``campaign.json`` lists the
-step under ``remeshed_steps``), and re-equilibrates the charge on the worn geometry. Parts of a mesh (a screw's base and intermediate liners, by height) can be
-followed apart: each part's share of the worn volume and its remaining fraction of its new volume.
+(:func:`dem.remesh.level_set_worn_mesh`; the row's ``<mesh>_triangles`` changes and ``campaign.json`` lists
+the step under ``remeshed_steps``), and re-equilibrates the charge on the worn geometry. Parts of a mesh (a
+screw's base and intermediate liners, by height) can be followed apart: each part's share of the worn volume and its remaining fraction of its new volume.
 
 Every step writes its row of ``campaign.csv`` and the worn meshes as STL and XML VTK with the wear measured
 on them per triangle (``meshes/``, with ``mesh_wear_KK.csv``); the
@@ -219,8 +219,8 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
         table = pd.read_csv(work / "campaign.csv")
         (work / "campaign.json").write_text(json.dumps(
             {"case": case.name, "case_hash": case.hash(), "wear_model": case.wear.models[0], "meshes": wear_meshes,
-             "new_volume_m3": v_new, "remeshed_steps": remeshed, "parts": {p: {"mesh": v[0], "z_m": [v[1], v[2]], "new_volume_m3": part_new[p]}
-                                               for p, v in parts.items()},
+             "new_volume_m3": v_new, "remeshed_steps": remeshed,
+             "parts": {p: {"mesh": v[0], "z_m": [v[1], v[2]], "new_volume_m3": part_new[p]} for p, v in parts.items()},
              "rows": table.to_dict(orient="records")}, indent=2, default=float))
         (work / RESUME_FILE).unlink(missing_ok=True)
     return table

@@ -15,8 +15,8 @@ surface folds over and that scheme stops. Here the worn solid is rebuilt instead
    point of every triangle within the band, with d interpolated linearly from the vertex depths there,
    so that wear from both sides of a thin part meets in the middle and a part worn through is gone.
 3. The zero level set of -m (inside) is triangulated by marching cubes (Lewiner et al. 2003, through
-   scikit-image) and decimated by quadric error (Garland & Heckbert 1997, through fast-simplification)
-   back to the resolution of the original mesh.
+   scikit-image), decimated by quadric error (Garland & Heckbert 1997, through fast-simplification) and
+   re-meshed isotropically (Botsch & Kobbelt 2004, through gpytoolbox) to the original mesh's resolution.
 4. The enclosed volume is set to the old volume less the worn volume: first by scaling the depths
    (secant steps on the level set), then, for what the decimation moves, by a uniform offset along the
    vertex normals, to round-off.
@@ -35,7 +35,8 @@ from numba import njit
 from milltwin.millbase.errors import InputError, SimulationError
 
 from ._mesh_kernels import F_FACE, closest_on_triangle
-from .mesh import WallMesh, check_mesh, edges, signed_volume_m3, vertex_normals
+from .mesh import (WallMesh, check_mesh, edge_ids, edge_normal_sums, edges, signed_volume_m3, triangle_areas_m2,
+                   vertex_normals)
 
 GRID_POINTS_MAX = 40_000_000   # grid nodes at most (about 1 GB of work arrays)
 REMESH_ITERATIONS = 10         # of the isotropic re-meshing (its authors' default)
@@ -122,13 +123,8 @@ def pseudonormals(vertices: np.ndarray, triangles: np.ndarray):
     c = vertices[triangles]
     fn = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
     fn /= np.linalg.norm(fn, axis=1)[:, None]
-    e = edges(triangles)                                   # (3T, 2), edge k of triangle t at row k T + t
-    key = np.sort(e, axis=1)
-    _, inv = np.unique(key, axis=0, return_inverse=True)
-    inv = inv.ravel()
-    acc = np.zeros((inv.max() + 1, 3))
-    np.add.at(acc, inv, np.tile(fn, (3, 1)))
-    edge_pn = np.ascontiguousarray(acc[inv].reshape(3, -1, 3).transpose(1, 0, 2))
+    inv = edge_ids(triangles)                              # edge k of triangle t at row k T + t
+    edge_pn = np.ascontiguousarray(edge_normal_sums(fn, inv)[inv].reshape(3, -1, 3).transpose(1, 0, 2))
     vert_pn = np.zeros_like(vertices)
     for k in range(3):
         u = c[:, (k + 1) % 3] - c[:, k]
@@ -156,7 +152,7 @@ def _offset_to_volume(v: np.ndarray, t: np.ndarray, target_m3: float) -> np.ndar
     ``target_m3`` (secant steps; the volume is smooth in the distance); returns them and the distance [m]."""
     n = vertex_normals(v, t)
     vol = lambda s: signed_volume_m3(v - s * n, t) - target_m3          # noqa: E731
-    area = float(np.sum(0.5 * np.linalg.norm(np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]), axis=1)))
+    area = float(triangle_areas_m2(v, t).sum())
     s0, f0 = 0.0, vol(0.0)
     s1 = f0 / area
     f1 = vol(s1)
@@ -166,40 +162,6 @@ def _offset_to_volume(v: np.ndarray, t: np.ndarray, target_m3: float) -> np.ndar
         s0, s1 = s1, s1 - f1 * (s1 - s0) / (f1 - f0)
         f0, f1 = f1, vol(s1)
     return v - s1 * n, s1
-
-
-def _is_manifold(triangles: np.ndarray) -> bool:
-    """Every edge in exactly two triangles, walked once each way, and every vertex's triangles one fan."""
-    e = edges(triangles)
-    _, inv, counts = np.unique(np.sort(e, axis=1), axis=0, return_inverse=True, return_counts=True)
-    if np.any(counts != 2):
-        return False
-    _, dcounts = np.unique(e, axis=0, return_counts=True)
-    if np.any(dcounts != 1):
-        return False
-    # one fan per vertex: V - E + F of a closed manifold surface is even and the star of each vertex is a
-    # single cycle; count the cycles by walking each vertex's outgoing edges
-    nxt = {}
-    for a, b, c in triangles:
-        nxt[(a, b)] = c
-        nxt[(b, c)] = a
-        nxt[(c, a)] = b
-    deg = np.bincount(e[:, 0])
-    seen = set()
-    for (a, b) in nxt:
-        if (a, b) in seen:
-            continue
-        n = 0
-        x = b
-        while (a, x) not in seen:
-            seen.add((a, x))
-            n += 1
-            x = nxt[(x, a)] if (x, a) in nxt else None
-            if x is None:
-                return False
-        if n != deg[a]:
-            return False
-    return True
 
 
 def _short_edge_m(mesh: WallMesh) -> float:
@@ -336,20 +298,25 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
     # creases (dihedral angle above FEATURE_DEG) kept as feature lines
     edge_m = float(edge_m) if edge_m is not None else remesh_edge_m(mesh)
     mc_verts, mc_faces = verts, faces
-    c = verts[faces]
-    area1 = float(np.sum(0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)))
+    area1 = float(triangle_areas_m2(verts, faces).sum())
     n_edge = int(area1 / (0.25 * math.sqrt(3.0) * edge_m ** 2))          # equilateral triangles of edge_m
     n_keep = max(4 * n_edge, 2000)
+    def remesh(v, f):
+        return gpytoolbox.remesh_botsch(np.asarray(v, np.float64), np.asarray(f, np.int32), REMESH_ITERATIONS,
+                                        edge_m, True, detect_feature_edges=True,
+                                        feature_dihedral_threshold=FEATURE_DEG)
+
+    result = None
     if len(faces) > n_keep:
-        # (a decimation that leaves the surface non-manifold is not taken: the re-meshing then starts from
-        # the marching-cubes surface itself, slower)
         dv, df = fast_simplification.simplify(verts.astype(np.float64), faces.astype(np.int32),
                                               target_reduction=1.0 - n_keep / len(faces))
-        if _is_manifold(np.asarray(df, np.int64)):
-            verts, faces = dv, df
-    verts, faces = gpytoolbox.remesh_botsch(np.asarray(verts, np.float64), np.asarray(faces, np.int32),
-                                            REMESH_ITERATIONS, edge_m, True, detect_feature_edges=True,
-                                            feature_dihedral_threshold=FEATURE_DEG)
+        try:
+            result = remesh(dv, df)
+        except ValueError:
+            # the decimation left the surface non-manifold, which the re-meshing refuses: it starts from the
+            # marching-cubes surface itself then (slower)
+            result = None
+    verts, faces = result if result is not None else remesh(verts, faces)
     verts = np.asarray(verts, np.float64)
     faces = np.asarray(faces, np.int64)
     if info is not None:

@@ -334,6 +334,8 @@ class Simulation:
             self.gravity_vec = np.array([0.0, -self.gravity, 0.0])
             self.shell_turns = 1.0
             self._set_meshes([], 0.5 * float(self.radius.max()))
+        if "one_mat" not in state:                  # saved when it was derived on each call
+            self.one_mat = int(self.mat[0]) if self.n and bool(np.all(self.mat == self.mat[0])) else -1
         if "mesh_lost" not in self.__dict__ or self.mesh_lost.ndim == 1:   # saved before lost mesh contacts
             self.mesh_lost = np.zeros((self.nthreads, 3), np.int64)         # were counted, or named
         if "mesh_slot" in self.__dict__ and self.mesh_slot.shape[1] < MK.MESH_SLOTS:
@@ -615,9 +617,10 @@ class Simulation:
             lost = int(self.mesh_lost[:, 0].sum())
             if lost:
                 worst = self.mesh_lost[int(np.argmax(self.mesh_lost[:, 2]))]
-                i, most = int(worst[1]), int(worst[2])
+                slot, most = int(worst[1]), int(worst[2])
                 self.mesh_lost[:] = 0
-                where = ", ".join(f"{v:.4f}" for v in self.pos[i])
+                where = ", ".join(f"{v:.4f}" for v in self.pos[slot])
+                i = int(self._order[slot])           # the ball as the caller numbered it (slots are re-ordered)
                 raise SimulationError(
                     f"{lost} ball-mesh contacts could not be computed by t = {self.time_s:.4f} s: a ball touched more "
                     f"than {MK.MESH_SLOTS} features of the mesh walls at once (or {MK.MESH_CAND} before merging "

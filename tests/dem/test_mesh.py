@@ -139,6 +139,8 @@ def test_a_sphere_near_the_centre_of_a_wide_fan_has_one_contact():
     for x, z in [(0.0, 0.0), (0.001, 0.0005), (0.0003, -0.0002), (0.005, 0.002)]:
         n, ci, cf = _candidates(fan, (x, R - delta, z), R)
         assert n == 1, (x, z, ci)
+        # the plane's overlap to round-off of R - d (1e-16 m on a 10 um overlap) and of the fan's corner
+        # coordinates from cos and sin (1e-17 m): 1e-6 is far above both
         assert cf[0, 0] == pytest.approx(delta, rel=1e-6)
         assert cf[0, 1:4] == pytest.approx([0.0, 1.0, 0.0], abs=1e-9)
 
@@ -623,7 +625,7 @@ def test_a_simulation_pickled_before_mesh_walls_resumes_bit_identically(builders
     a = Simulation(case)
     a.run(200, case.speed_rad_s)
     old = copy.deepcopy(a.__dict__)
-    for k in [k for k in old if k.startswith("mesh_")] + ["length", "gravity_vec", "shell_turns"]:
+    for k in [k for k in old if k.startswith("mesh_")] + ["length", "gravity_vec", "shell_turns", "one_mat"]:
         old.pop(k)
     b = Simulation.__new__(Simulation)
     b.__setstate__(old)

@@ -106,6 +106,7 @@ def test_the_screw_flight_that_folds_is_re_meshed_with_its_volume():
     assert phin[r > 0.06].min() > math.pi / 6
     mid = (phin > math.pi) & (phin < 1.5 * math.pi) & (r > 0.08) & (r < 0.12)
     zb = 0.02 + 0.165 * phin[mid] / (2 * math.pi)                       # the new flight's bottom face there
+    # within half the 2 mm grid spacing of the worn faces (the level set resolves the surface to about h)
     assert np.all((cn[mid, 2] > zb + 0.0005 - 0.001) & (cn[mid, 2] < zb + 0.012 - 0.0005 + 0.001))
     assert info["triangles"] > 0 and info["level_set_triangles"] > info["triangles"]
     # a re-meshed surface has slivers (edges of micrometres); its default grid spacing comes from the 5th
