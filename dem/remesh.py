@@ -7,13 +7,15 @@ surface folds over and that scheme stops. Here the worn solid is rebuilt instead
 1. On a grid of spacing h around the mesh, each node x gets its signed distance to the surface (the sign
    from the angle-weighted pseudonormal of the closest feature, face, edge or vertex: Baerentzen & Aanaes
    2005, "Signed distance computation using the angle weighted pseudonormal", IEEE TVCG 11, 243-253), in
-   a band around the surface wider than the deepest wear; nodes beyond the band take the sign of their
-   connected region.
+   a band of a few cells around the surface; nodes beyond the band take the sign of their connected
+   region.
 2. The worn solid is the old one less every point within the local worn depth d(y) of a surface point y
    (seed 000 eqs. 9-13: the surface recedes along its normal by the worn volume over its area): an inside
    node survives when m(x) = min over y of (|x - y| - d(y)) > 0. The minimum is taken over the closest
-   point of every triangle within the band, with d interpolated linearly from the vertex depths there,
-   so that wear from both sides of a thin part meets in the middle and a part worn through is gone.
+   point of every triangle within its own depth (plus a few cells) of the node, with d interpolated
+   linearly from the vertex depths there, so that wear from both sides of a thin part meets in the
+   middle and a part worn through is gone. (A band per triangle: one as wide as the deepest wear for
+   every triangle cost a 22 k-triangle screw flight about 3e9 closest-point evaluations per step.)
 3. The zero level set of -m (inside) is triangulated by marching cubes (Lewiner et al. 2003, through
    scikit-image), decimated by quadric error (Garland & Heckbert 1997, through fast-simplification) and
    re-meshed isotropically (Botsch & Kobbelt 2004, through gpytoolbox) to the original mesh's resolution.
@@ -53,6 +55,9 @@ GRID_POINTS_MAX = 40_000_000   # grid nodes at most (about 1 GB of work arrays)
 REMESH_ITERATIONS = 10         # of the isotropic re-meshing (its authors' default)
 FEATURE_DEG = 30.0             # dihedral angle [deg] above which an edge of the level-set surface is a crease
 EDGE_RETRY_FACTORS = (1.0, 0.97, 1.03, 0.94)   # of the edge length, tried in turn while a re-meshing is invalid
+SIGN_BAND_CELLS = 3.0          # grid cells around the surface within which distance and sign are computed
+NEAREST_TRIANGLES = 8          # triangles that a vertex's worn depth averages over at least
+DEPTH_SCALE_MAX = 4.0          # the largest scale of the vertex depths that the volume's secant steps try
 
 
 @njit(cache=True, inline="always", error_model="numpy", nogil=True)
@@ -73,50 +78,73 @@ def _barycentric(qx, qy, qz, ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def _band_fields(verts, tris, face_n, edge_pn, vert_pn, depth_v, scale, origin, h, shape, band,
-                 d2_best, sgn, m_best):
-    """For every grid node within ``band`` of the surface: the squared distance to it (``d2_best``), the
-    sign of the closest feature's pseudonormal side (``sgn``: -1 inside, +1 outside) and
-    m = min over triangles of (distance to the triangle's closest point - ``scale`` x the depth there)
-    (``m_best``). Arrays are flat over the grid (C order), filled with band^2, 0 and +inf before."""
+def _band_fields(verts, tris, face_n, edge_pn, vert_pn, depth_v, scale, origin, h, shape, band, reach,
+                 d2_best, sgn, dc_best, m_best, dm_best):
+    """Per grid node, from the triangles near it:
+
+    - within ``band`` of the surface: the squared distance to it (``d2_best``) and the sign of the closest
+      feature's pseudonormal side (``sgn``: -1 inside, +1 outside); every triangle within ``band`` of a
+      node is visited, so the closest one is among them, and the (unscaled) depth at the closest point
+      (``dc_best``);
+    - m = min over triangles of (distance to the triangle's closest point - ``scale`` x the depth there)
+      (``m_best``) and that depth (``dm_best``), exact wherever m < ``reach``: a triangle whose deepest
+      scaled wear is D_t is visited within D_t + ``reach`` of it (its own band, not the deepest wear's of
+      the mesh: a lightly worn face costs little), which is everywhere its term can be below ``reach``.
+      Elsewhere m_best is at least ``reach`` (or +inf).
+
+    The nodes visited lie in each triangle's bounding sphere grown by its band. Arrays are flat over the
+    grid (C order), filled with band^2, 0, 0, +inf and 0 before."""
     ny, nz = shape[1], shape[2]
     for t in range(tris.shape[0]):
         a = tris[t, 0]
         b = tris[t, 1]
         c = tris[t, 2]
-        lo = np.empty(3, np.int64)
-        hi = np.empty(3, np.int64)
-        for k in range(3):
-            vmin = min(verts[a, k], verts[b, k], verts[c, k]) - band
-            vmax = max(verts[a, k], verts[b, k], verts[c, k]) + band
-            lo[k] = max(0, int(math.floor((vmin - origin[k]) / h)))
-            hi[k] = min(shape[k] - 1, int(math.ceil((vmax - origin[k]) / h)))
         da = scale * depth_v[a]
         db = scale * depth_v[b]
         dc = scale * depth_v[c]
-        for i in range(lo[0], hi[0] + 1):
+        bt = max(max(da, db, dc) + reach, band)            # this triangle's band
+        cx = (verts[a, 0] + verts[b, 0] + verts[c, 0]) / 3.0
+        cy = (verts[a, 1] + verts[b, 1] + verts[c, 1]) / 3.0
+        cz = (verts[a, 2] + verts[b, 2] + verts[c, 2]) / 3.0
+        rad = 0.0
+        for v in (a, b, c):
+            rad = max(rad, math.sqrt((verts[v, 0] - cx) ** 2 + (verts[v, 1] - cy) ** 2 + (verts[v, 2] - cz) ** 2))
+        reach_t = rad + bt
+        i0 = max(0, int(math.floor((cx - reach_t - origin[0]) / h)))
+        i1 = min(shape[0] - 1, int(math.ceil((cx + reach_t - origin[0]) / h)))
+        j0 = max(0, int(math.floor((cy - reach_t - origin[1]) / h)))
+        j1 = min(shape[1] - 1, int(math.ceil((cy + reach_t - origin[1]) / h)))
+        for i in range(i0, i1 + 1):
             px = origin[0] + i * h
-            for j in range(lo[1], hi[1] + 1):
+            for j in range(j0, j1 + 1):
                 py = origin[1] + j * h
+                rz2 = reach_t * reach_t - (px - cx) ** 2 - (py - cy) ** 2
+                if rz2 < 0.0:
+                    continue
+                rz = math.sqrt(rz2)
+                k0 = max(0, int(math.floor((cz - rz - origin[2]) / h)))
+                k1 = min(shape[2] - 1, int(math.ceil((cz + rz - origin[2]) / h)))
                 base = (i * ny + j) * nz
-                for k in range(lo[2], hi[2] + 1):
+                for k in range(k0, k1 + 1):
                     pz = origin[2] + k * h
                     qx, qy, qz, feat = closest_on_triangle(px, py, pz, verts[a, 0], verts[a, 1], verts[a, 2],
                                                            verts[b, 0], verts[b, 1], verts[b, 2],
                                                            verts[c, 0], verts[c, 1], verts[c, 2])
                     rx = px - qx
                     ry = py - qy
-                    rz = pz - qz
-                    d2 = rx * rx + ry * ry + rz * rz
-                    q = base + k
-                    if d2 >= band * band:
+                    rz_ = pz - qz
+                    d2 = rx * rx + ry * ry + rz_ * rz_
+                    if d2 >= bt * bt:
                         continue
+                    q = base + k
                     wa, wb, wc = _barycentric(qx, qy, qz, verts[a, 0], verts[a, 1], verts[a, 2],
                                               verts[b, 0], verts[b, 1], verts[b, 2], verts[c, 0], verts[c, 1], verts[c, 2])
-                    mm = math.sqrt(d2) - (wa * da + wb * db + wc * dc)
+                    dq = wa * da + wb * db + wc * dc
+                    mm = math.sqrt(d2) - dq
                     if mm < m_best[q]:
                         m_best[q] = mm
-                    if d2 < d2_best[q]:
+                        dm_best[q] = dq
+                    if d2 < band * band and d2 < d2_best[q]:
                         d2_best[q] = d2
                         # (feature codes of closest_on_triangle: 0 face, 1..3 edges ab, bc, ca, 4..6 vertices)
                         if feat == F_FACE:
@@ -126,7 +154,8 @@ def _band_fields(verts, tris, face_n, edge_pn, vert_pn, depth_v, scale, origin, 
                         else:
                             vv = tris[t, feat - 4]
                             nxx, nyy, nzz = vert_pn[vv, 0], vert_pn[vv, 1], vert_pn[vv, 2]
-                        sgn[q] = 1 if rx * nxx + ry * nyy + rz * nzz > 0.0 else -1
+                        sgn[q] = 1 if rx * nxx + ry * nyy + rz_ * nzz > 0.0 else -1
+                        dc_best[q] = wa * depth_v[a] + wb * depth_v[b] + wc * depth_v[c]
 
 
 def pseudonormals(vertices: np.ndarray, triangles: np.ndarray):
@@ -147,15 +176,50 @@ def pseudonormals(vertices: np.ndarray, triangles: np.ndarray):
     return fn, edge_pn, vert_pn
 
 
-def vertex_depths_m(mesh: WallMesh, worn_volume_m3: np.ndarray) -> np.ndarray:
-    """Worn depth [m] at each vertex: the worn volume of its triangles over their area (each triangle's
-    depth W_t / A_t, averaged by area), so that a triangle's linear depth field removes about its W_t."""
+def vertex_depths_m(mesh: WallMesh, worn_volume_m3: np.ndarray, radius_m: float = 0.0) -> np.ndarray:
+    """Worn depth [m] at each vertex: the worn volume over the area of its triangles, so that a triangle's
+    linear depth field removes about its W_t.
+
+    With ``radius_m``, a vertex whose triangles cover less than half a regular fan of that edge (six
+    equilateral triangles) takes instead the triangles on its side (normal within 90 degrees of its own)
+    whose centroid lies within ``radius_m`` of it or is among its NEAREST_TRIANGLES nearest. The DEM
+    books the wear of a contact to the triangle that it touches, whatever its area, and seed 000's depth
+    W_t / A_t (eqs. 9-13) is noise on a triangle much smaller than the mesh resolves: on the 1:10
+    Vertimill's re-meshed flight, a 1e-10 m^2 sliver got 26 m of depth from one step, and its vertex
+    1.5 m. (Every vertex widened so would blur the depth across the creases of a coarse mesh: at an edge
+    between a worn face and an unworn one, more of the unworn face.)"""
+    from scipy.sparse import coo_matrix
+
     a = mesh.areas_m2()
-    w_sum = np.zeros(len(mesh.vertices_m))
-    a_sum = np.zeros(len(mesh.vertices_m))
-    for k in range(3):
-        np.add.at(w_sum, mesh.triangles[:, k], worn_volume_m3)
-        np.add.at(a_sum, mesh.triangles[:, k], a)
+    nv, nt = len(mesh.vertices_m), mesh.n_triangles
+    tri = np.asarray(mesh.triangles, np.int64)
+
+    def fan(rows, cols):
+        adj = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(nv, nt)).tocsr()
+        adj.data[:] = 1.0                                # (a pair found twice counts once)
+        return adj
+
+    adj = fan(tri.T.ravel(), np.tile(np.arange(nt), 3))
+    a_sum = adj @ a
+    small = np.nonzero(a_sum < 0.5 * 6.0 * 0.25 * math.sqrt(3.0) * radius_m ** 2)[0] if radius_m > 0 else []
+    if len(small):
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(mesh.corners().mean(axis=1))
+        near = tree.query_ball_point(mesh.vertices_m[small], r=radius_m)
+        vi = np.repeat(small, [len(x) for x in near])
+        ti = np.fromiter((t for x in near for t in x), np.int64, count=len(vi))
+        k = min(NEAREST_TRIANGLES, nt)
+        vi = np.concatenate([vi, np.repeat(small, k)])
+        ti = np.concatenate([ti, tree.query(mesh.vertices_m[small], k=k)[1].reshape(len(small), k).ravel()])
+        c = mesh.vertices_m[tri]
+        fn = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+        same_side = np.einsum("ij,ij->i", vertex_normals(mesh.vertices_m, mesh.triangles)[vi], fn[ti]) > 0
+        keep = ~np.isin(np.arange(nv), small)[tri.T.ravel()]
+        adj = fan(np.concatenate([tri.T.ravel()[keep], vi[same_side]]),
+                  np.concatenate([np.tile(np.arange(nt), 3)[keep], ti[same_side]]))
+        a_sum = adj @ a
+    w_sum = adj @ np.asarray(worn_volume_m3, np.float64)
     return np.where(a_sum > 0, w_sum / np.where(a_sum > 0, a_sum, 1.0), 0.0)
 
 
@@ -184,11 +248,6 @@ def _short_edge_m(mesh: WallMesh) -> float:
     return float(np.quantile(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1), 0.05))
 
 
-def remesh_spacing_m(mesh: WallMesh) -> float:
-    """The default grid spacing for re-meshing ``mesh``: a sixth of its resolution (``_short_edge_m``)."""
-    return _short_edge_m(mesh) / 6.0
-
-
 def remesh_edge_m(mesh: WallMesh) -> float:
     """The default edge length of a re-meshed ``mesh``: its resolution (``_short_edge_m``). Twice that left
     the 12 mm rim of the 1:10 Vertimill's flight unresolved (triangles spanning it): re-meshed with no wear,
@@ -197,7 +256,7 @@ def remesh_edge_m(mesh: WallMesh) -> float:
     return _short_edge_m(mesh)
 
 
-def _trim_thin(phi, inside0, d2, m, h, origin, rho, surface, verts, faces):
+def _trim_thin(phi, inside0, worn_depth, h, origin, rho, surface, verts, faces):
     """The trim of the solid {phi < 0} by a ball of radius ``rho`` [m] where the wear reached, and the
     pieces that wear and the opening cut off from their part (step 5 of the module docstring): returns the
     surface of the trimmed level set, the trimmed volume [m^3] (between the two surfaces) and the heights
@@ -212,11 +271,12 @@ def _trim_thin(phi, inside0, d2, m, h, origin, rho, surface, verts, faces):
         raise SimulationError(f"nothing of the part is thicker than {2.0 * rho:g} m after this wear")
     # cut where farther than sqrt(2) rho from every such centre: the opening itself (farther than rho) would
     # also round every convex corner of the part to rho, and a right-angled corner of a wall thicker than
-    # 2 rho lies within sqrt(2) rho of a centre; a thin part ends at a blunt cap about 0.85 x 2 rho thick
-    phi_cut = ndimage.distance_transform_edt(~core, sampling=h) - math.sqrt(2.0) * rho
-    # only where the wear reached: the worn depth at the closest surface point, sqrt(d2) - m, above half a
-    # cell (the wear campaign trims the part it wore, not the shape it was given)
-    worn = (np.sqrt(d2) - m).reshape(phi.shape) > 0.5 * h
+    # 2 rho lies within sqrt(2) rho of a centre (on the grid, within half a cell more); a thin part ends at
+    # a blunt cap about 0.85 x 2 rho thick
+    phi_cut = ndimage.distance_transform_edt(~core, sampling=h) - math.sqrt(2.0) * rho - 0.5 * h
+    # only where the wear reached: a worn depth at the surface point that bounds the node's level set
+    # (the wear campaign trims the part it wore, not the thin shape it may have been given)
+    worn = worn_depth.reshape(phi.shape) > 0.0
     cut = inside & (phi_cut > 0.0) & ndimage.binary_dilation(worn, iterations=2)
     # (the cut region and two cells around it take the larger of the two level sets: the surface passes
     # from the worn one to the cut's without a step)
@@ -252,8 +312,9 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
                         edge_m: float | None = None, info: dict | None = None,
                         min_thickness_m: float | None = None) -> WallMesh:
     """The closed ``mesh`` after each triangle lost ``worn_volume_m3[t]`` [m^3], re-meshed through a level
-    set (module docstring). ``spacing_m``: the grid's spacing h (default: a sixth of the 5th percentile of
-    the edge lengths, coarser only where the grid would exceed GRID_POINTS_MAX nodes); ``edge_m``: the edge
+    set (module docstring). ``spacing_m``: the grid's spacing h (default: a sixth of ``edge_m``, coarser
+    only where the grid would exceed GRID_POINTS_MAX nodes; the edge of the new triangles, not of the
+    given mesh's: a wear campaign re-meshes its own re-meshed surface at every step); ``edge_m``: the edge
     length of the new triangles (default: that percentile, :func:`remesh_edge_m`; on the 1:10 Vertimill's
     flight re-meshed with no wear, its 6.3 mm gave 24 k triangles from 1.9 k, 99 % of the vertices within
     0.21 mm of the original surface and 0.9 % of the area tilted more than 10 degrees from it). ``info``: filled with the grid, the depth scale, the triangle counts,
@@ -284,28 +345,28 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
         raise SimulationError(f"mesh {mesh.name}: the worn volume {w.sum():.4g} m^3 is the whole part "
                               f"({vol0:.4g} m^3)")
     lo, hi = v0.min(axis=0), v0.max(axis=0)
-    depth = vertex_depths_m(mesh, w)
-    h = float(spacing_m) if spacing_m is not None else remesh_spacing_m(mesh)
+    edge_m = float(edge_m) if edge_m is not None else remesh_edge_m(mesh)
+    depth = vertex_depths_m(mesh, w, radius_m=edge_m)
+    h = float(spacing_m) if spacing_m is not None else edge_m / 6.0
     if not (math.isfinite(h) and h > 0):
         raise InputError("remesh spacing_m", spacing_m, "must be > 0 [m]")
     if min_thickness_m is not None and not (math.isfinite(min_thickness_m) and min_thickness_m > 0):
         raise InputError("remesh min_thickness_m", min_thickness_m, "must be > 0 [m] (or None: no trim)")
-    # a band wide enough for the deepest wear after the largest depth scale of the secant steps, and for
-    # the trim's ball (the distances inside it come from the band)
-    def band_for(h):
-        return max(1.5 * float(depth.max()), 0.5 * (min_thickness_m or 0.0)) + 3.0 * h
-
-    band = band_for(h)
+    rho = 0.5 * float(min_thickness_m or 0.0)
+    # the distance and its sign are taken within SIGN_BAND_CELLS of the surface (beyond, the sign of the
+    # connected region); the worn level set m exactly where it is below ``reach``: there the marching cubes
+    # find its zero, and the trim tells the core (m >= rho) from the rest
     while True:
+        band = SIGN_BAND_CELLS * h
         pad = band + 2.0 * h
         nodes = float(np.prod(np.ceil((hi - lo + 2.0 * pad) / h) + 1.0))     # (in floats: no overflow)
         if nodes <= GRID_POINTS_MAX or spacing_m is not None:
             break
         h *= 1.25
-        band = band_for(h)
     if nodes > GRID_POINTS_MAX:
         raise InputError("remesh spacing_m", spacing_m, f"gives {nodes:.3g} grid nodes; at most "
                          f"{GRID_POINTS_MAX}: give a coarser spacing")
+    reach = rho + 3.0 * h
     shape = np.ceil((hi - lo + 2.0 * pad) / h).astype(np.int64) + 1
     origin = lo - pad
     fn, edge_pn, vert_pn = pseudonormals(v0, t0)
@@ -315,10 +376,13 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
         d2 = np.full(npts, band * band)
         sgn = np.zeros(npts, np.int8)
         m = np.full(npts, np.inf)
-        _band_fields(v0, t0, fn, edge_pn, vert_pn, depth, scale, origin, h, shape, band, d2, sgn, m)
-        return d2, sgn, m
+        dm = np.zeros(npts)
+        dc = np.zeros(npts)
+        _band_fields(v0, t0, fn, edge_pn, vert_pn, depth, scale, origin, h, shape, band, reach, d2, sgn, dc, m,
+                     dm)
+        return d2, sgn, dc, np.minimum(m, reach), dm
 
-    d2, sgn, m = fields(1.0)
+    d2, sgn, dc, m, dm = fields(1.0)
     inband = sgn != 0
     # nodes beyond the band: the sign of their connected region (outside where it reaches the grid's
     # boundary; else one node's ray parity against the closed mesh)
@@ -335,14 +399,16 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
         q = np.argmax(lab.ravel() == r)
         idx = np.array(np.unravel_index(q, tuple(shape)))
         outside_far[r] = not MK.inside_closed((origin + h * idx)[None, :], tri, 0, len(tri))[0]
-    far_sign = np.where(outside_far[lab.ravel()], 1.0, -1.0)
-    big = 2.0 * band
+    inside0 = np.where(inband, sgn < 0, ~outside_far[lab.ravel()])        # inside the unworn solid
 
-    def level_set(sgn, m, d2):
-        # inside: -m (negative where the node survives the wear); outside: the distance (wear adds nothing)
-        phi = np.where(sgn < 0, -m, np.sqrt(d2))
-        phi = np.where(sgn == 0, big * far_sign, phi)
-        return phi.reshape(tuple(shape))
+    # the level set: inside the unworn solid -m (negative where the node survives; -reach deep inside);
+    # outside it, within the band, the distance plus the depth at the closest point (for a face worn d,
+    # both are the signed distance to the worn face: the marching cubes place it between a node inside
+    # and one outside even where d is less than a cell); beyond the band, 2 x band
+    outside = np.where(inband, np.sqrt(d2), 2.0 * band)
+
+    def level_set(m, scale):
+        return np.where(inside0, -m, outside + scale * dc).reshape(tuple(shape))
 
     def surface(phi):
         if phi.min() >= 0.0:
@@ -357,24 +423,23 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
     # secant steps on the depth scale: the level set's own volume to a fraction of a grid cell per triangle
     s0, s1 = 0.0, 1.0
     f0 = vol0 - target_vol
-    verts, faces = surface(level_set(sgn, m, d2))
+    phi = level_set(m, s1)
+    verts, faces = surface(phi)
     f1 = signed_volume_m3(verts, faces) - target_vol
     for _ in range(4):
         if abs(f1) <= 1e-3 * max(float(w.sum()), 1e-300) or f1 == f0:
             break
-        s2 = max(s1 - f1 * (s1 - s0) / (f1 - f0), 0.0)
-        if s2 * float(depth.max()) + 3.0 * h > band:      # beyond what the band resolves
-            break
-        s0, f0, s1 = s1, f1, s2
-        d2, sgn, m = fields(s1)
-        verts, faces = surface(level_set(sgn, m, d2))
+        # (the sign and the distance do not depend on the scale: only m and its depth are recomputed)
+        s0, f0, s1 = s1, f1, min(max(s1 - f1 * (s1 - s0) / (f1 - f0), 0.0), DEPTH_SCALE_MAX)
+        m, dm = fields(s1)[3:]
+        phi = level_set(m, s1)
+        verts, faces = surface(phi)
         f1 = signed_volume_m3(verts, faces) - target_vol
     trimmed_m3 = 0.0
     trimmed_z = np.empty(0)
     if min_thickness_m is not None:
-        inside0 = np.where(sgn == 0, far_sign < 0, sgn < 0).reshape(tuple(shape))
-        verts, faces, trimmed_m3, trimmed_z = _trim_thin(level_set(sgn, m, d2), inside0, d2, m, h, origin,
-                                                          0.5 * float(min_thickness_m), surface, verts, faces)
+        verts, faces, trimmed_m3, trimmed_z = _trim_thin(phi, inside0.reshape(phi.shape), dm, h, origin,
+                                                          rho, surface, verts, faces)
         target_vol -= trimmed_m3
         if target_vol <= 0:
             raise SimulationError(f"mesh {mesh.name}: nothing of the part is thicker than {min_thickness_m:g} m "
@@ -382,7 +447,6 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
     # back to the original's resolution: quadric decimation of the marching-cubes surface, then isotropic
     # re-meshing (Botsch & Kobbelt 2004, through gpytoolbox) to edges of ``edge_m``, projected on it, its
     # creases (dihedral angle above FEATURE_DEG) kept as feature lines
-    edge_m = float(edge_m) if edge_m is not None else remesh_edge_m(mesh)
     mc_verts, mc_faces = verts, faces
     area1 = float(triangle_areas_m2(verts, faces).sum())
 

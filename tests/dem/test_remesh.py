@@ -57,6 +57,49 @@ def test_uniform_wear_of_a_box_gives_the_inner_box():
     assert info["spacing_m"] == 0.0005 and info["deviation_m"][2] < 0.0005
 
 
+def test_the_wear_booked_to_a_tiny_triangle_is_spread_over_the_surface_the_mesh_resolves():
+    # the box of the test above with a tiny triangle (1 um across) inside one of its top faces, ringed by
+    # six slivers: as on a re-meshed surface, where the DEM books a contact's wear to the triangle it
+    # touches whatever its area. That triangle gets 1 % of a uniform 2 mm of wear, 11 mm^3: as a depth on
+    # its own area, 10^7 m
+    a, c, d = 0.04, 0.012, 0.002
+    m = _box(a, a, c)
+    v, t = m.vertices_m, m.triangles.astype(np.int64)
+    top = np.nonzero(v[t].mean(axis=1)[:, 2] > c / 2 - 1e-9)[0][0]
+    m0_area = m.areas_m2()[top]
+    ia, ib, ic = t[top]
+    cen = v[[ia, ib, ic]].mean(axis=0)
+    inner = cen + 1e-6 * (v[[ia, ib, ic]] - cen) / np.linalg.norm(v[[ia, ib, ic]] - cen, axis=1)[:, None]
+    ip, iq, ir = len(v), len(v) + 1, len(v) + 2
+    ring = [[ia, ib, iq], [ia, iq, ip], [ib, ic, ir], [ib, ir, iq], [ic, ia, ip], [ic, ip, ir], [ip, iq, ir]]
+    t2 = np.vstack([np.delete(t, top, axis=0), ring])
+    m = make_mesh("plate", np.vstack([v, inner]), t2, "steel", closed=True)
+    w = d * m.areas_m2()
+    w[-1] += 0.01 * w.sum()
+    info = {}
+    new = level_set_worn_mesh(m, w, spacing_m=0.0005, edge_m=0.002, info=info)
+    assert new.enclosed_volume_m3() == pytest.approx(m.enclosed_volume_m3() - w.sum(), rel=1e-9)
+    # the inner box, as above (its depth dd more than d: the uniform d x area is more than the inner box
+    # loses at its edges), with a dent under the tiny triangle: the extra 1 % spread over the
+    # NEAREST_TRIANGLES triangles about it, which cover at least the 10 mm face triangle it lies in, as a
+    # depth that falls linearly from the tiny triangle's vertices (a cone holds a third of its height x
+    # its base): so the dent is less than 3 x the extra volume over that triangle's area, 6 mm. Without
+    # the spread the depth of 10^7 m wore away the whole box.
+    from scipy.optimize import brentq
+
+    dd = brentq(lambda x: (a - 2 * x) ** 2 * (c - 2 * x) - (m.enclosed_volume_m3() - w.sum()), 0.0, c / 2)
+    vn = new.vertices_m
+    top_v = vn[(np.abs(vn[:, 0]) < 0.015) & (np.abs(vn[:, 1]) < 0.015) & (vn[:, 2] > 0)]
+    dent = c / 2 - dd - top_v[:, 2]
+    assert 0.0 < dent.max() < 3.0 * 0.01 * w.sum() / m0_area
+    # the dent is there, not elsewhere: the deepest point within one triangle (10 mm) of the tiny one,
+    # and the top face beyond two triangles from it within half a grid cell of the inner box's
+    deepest = top_v[np.argmax(dent), :2]
+    assert np.linalg.norm(deepest - cen[:2]) < 0.010
+    far = np.linalg.norm(top_v[:, :2] - cen[:2], axis=1) > 0.02
+    assert far.sum() > 10 and np.all(np.abs(dent[far]) < 0.00025)
+
+
 def test_a_plate_worn_through_at_one_end_loses_that_end():
     # 40 x 20 x 6 mm; the top and bottom faces beyond x = 12 mm lose 4 mm each, more than the 3 mm
     # half-thickness; the end face at x = 20 mm takes no wear
@@ -104,6 +147,7 @@ def test_a_knife_edge_thinner_than_the_engine_resolves_is_trimmed_off():
     # it (where the thickness is t_min, x = 6.2 mm): at x = 9.0 mm on the mid-plane, 8.2 mm on the faces,
     # a blunt end 3.4 mm thick
     assert new.vertices_m[:, 0].max() == pytest.approx(0.0062 + math.sqrt(2.0) * t_min / 2, abs=0.0008)
+    # (and half a grid cell more, which keeps the corners to the grid's resolution)
     v = new.vertices_m
     tip = v[v[:, 0] > 0.0075]
     assert 0.0028 < tip[:, 2].max() - tip[:, 2].min() < 0.0040
@@ -156,13 +200,14 @@ def test_the_screw_flight_that_folds_is_re_meshed_with_its_volume():
     # within half the 2 mm grid spacing of the worn faces (the level set resolves the surface to about h)
     assert np.all((cn[mid, 2] > zb + 0.0005 - 0.001) & (cn[mid, 2] < zb + 0.012 - 0.0005 + 0.001))
     assert info["triangles"] > 0 and info["level_set_triangles"] > info["triangles"]
-    # a re-meshed surface has slivers (edges of micrometres); its default grid spacing comes from the 5th
-    # percentile of its edges, not the shortest (from which a second re-meshing asked for 10^19 nodes)
-    from milltwin.dem.remesh import remesh_spacing_m
+    # a re-meshed surface has slivers (edges of micrometres); its default edge (and so the grid spacing of
+    # its next re-meshing) comes from the 5th percentile of its edges, not the shortest (from which a
+    # second re-meshing asked for 10^19 grid nodes)
+    from milltwin.dem.remesh import remesh_edge_m
 
     e = new.vertices_m[np.concatenate([new.triangles[:, [0, 1]], new.triangles[:, [1, 2]], new.triangles[:, [2, 0]]])]
     shortest = np.linalg.norm(e[:, 0] - e[:, 1], axis=1).min()
-    assert remesh_spacing_m(new) > max(shortest, 1e-4)
+    assert remesh_edge_m(new) / 6.0 > max(shortest, 1e-4)
 
 
 def test_bad_input_is_refused():
