@@ -12,7 +12,9 @@ Two cases:
 * the same flight re-meshed with no wear, against itself: how far the vertices lie from the original
   surface, how much of the surface is tilted from it (the share of the area whose normal is more than 5
   and 10 degrees off the closest original face's) and the surface area kept. A tilted surface is rough to
-  the balls: the DEM's power on the 12.5 mm re-mesh was 10 % above the original's (BENCHMARKS.md).
+  the balls: the DEM's power on the 12.5 mm re-mesh was 10 % above the original's (BENCHMARKS.md);
+* the campaign's re-meshed flight (step 1, when the campaign's folder holds it) worn by the next step, as the
+  campaign re-meshes it: the cost of re-meshing a fine re-meshed surface, slivers among its triangles.
 
     python benchmarks/remesh.py [--quick]
 """
@@ -110,6 +112,56 @@ def flight_rows(edges):
     return rows
 
 
+def restep_rows():
+    """The campaign's re-meshed flight (step 1) worn by its next step (its own measured wear rates, 10 % of
+    the new flight's volume), as the campaign does it: the re-meshed surface's slivers, whose W_t / A_t
+    depths the re-meshing spreads over the surface it resolves (dem.remesh.vertex_depths_m)."""
+    import meshio
+    import pandas as pd
+
+    from milltwin.dem import MillCase
+    from milltwin.dem.mesh_campaign import campaign_edge_m, min_wall_thickness_m
+    from milltwin.dem.remesh import level_set_worn_mesh, vertex_depths_m
+
+    folder = ROOT / "benchmarks" / "vertimill_campaign" / "meshes"
+    if not (folder / "screw_flight_01.vtu").exists() or not (folder / "mesh_wear_01.csv").exists():
+        print("no re-meshed flight of a campaign on record (benchmarks/vertimill_campaign/meshes/ step 1): "
+              "skipped", flush=True)
+        return []
+    case = MillCase.from_toml(ROOT / "scenarios" / "cases" / "vertimill_vtm1500_1to10.toml")
+    fl0 = next(m for m in case.meshes if m.name == "screw_flight")
+    from dataclasses import replace
+
+    vm = meshio.read(folder / "screw_flight_01.vtu")
+    fl = replace(fl0, vertices_m=np.ascontiguousarray(vm.points, np.float64),
+                 triangles=np.ascontiguousarray(vm.cells_dict["triangle"], np.int32))
+    df = pd.read_csv(folder / "mesh_wear_01.csv")
+    rate = df[df["mesh"] == "screw_flight"]["wear_archard_m3_s"].to_numpy(float)
+    if len(rate) != fl.n_triangles:
+        print("the step-1 wear rates are not of the step-1 flight: skipped", flush=True)
+        return []
+    w = rate * (0.10 * fl0.enclosed_volume_m3() / rate.sum())
+    edge = campaign_edge_m(case, fl0)
+    a = fl.areas_m2()
+    info = {}
+    t0 = time.perf_counter()
+    new = level_set_worn_mesh(fl, w, edge_m=edge, info=info, min_thickness_m=min_wall_thickness_m(case))
+    dt = time.perf_counter() - t0
+    q = quality(new)
+    row = {"case": "re-meshed screw flight, next 10 % step", "spacing_mm": 1e3 * info["spacing_m"],
+           "edge_mm": 1e3 * info["edge_m"], "wall_s": dt, "grid_nodes": info["grid_nodes"],
+           "triangles": new.n_triangles, "triangles_before": fl.n_triangles,
+           "area_min_m2": float(a.min()), "depth_triangle_max_m": float((w / a).max()),
+           "depth_vertex_unspread_max_m": float(vertex_depths_m(fl, w).max()),
+           "depth_vertex_max_m": float(vertex_depths_m(fl, w, radius_m=edge).max()),
+           "trimmed_m3": info["trimmed_volume_m3"], "depth_scale": info["depth_scale"],
+           "volume_rel_error": (new.enclosed_volume_m3() - (fl.enclosed_volume_m3() - w.sum() - info["trimmed_volume_m3"]))
+           / w.sum(), "deviation_99_mm": 1e3 * info["deviation_m"][1], "offset_mm": 1e3 * info["volume_offset_m"],
+           "quality_min": float(q.min()), "quality_p01": float(np.quantile(q, 0.01)), "quality_median": float(np.median(q))}
+    print(row, flush=True)
+    return [row]
+
+
 def unworn_rows(edges):
     import gpytoolbox
 
@@ -155,6 +207,8 @@ def main(argv=None) -> int:
         rows = box_rows([0.001], [0.004])
     else:
         rows = box_rows([0.001, 0.0005, 0.00025], [0.004, 0.002]) + flight_rows([None, 0.0125, 0.02])
+        restep = restep_rows()
+        rows += restep
         unworn = unworn_rows([None, 0.0125, 0.004])
     tag = "remesh" + ("_quick" if a.quick else "")
     lines = [f"# Level-set re-meshing of worn meshes: spacing against error — `benchmarks/{tag}.py`", "",
@@ -173,6 +227,13 @@ def main(argv=None) -> int:
               "edges) from the exact inner box's face. Quality: 2 sqrt(3) A / L_max^2 (1 equilateral, 0 degenerate). "
               "Volume offset: the uniform move along the normals that sets the volume exactly after re-meshing "
               "(what the decimation and re-meshing changed).", ""]
+    for r in (r for r in rows if "depth_vertex_max_m" in r):
+        lines += [f"The re-meshed flight's next step: its smallest triangle {r['area_min_m2']:.2g} m², whose W_t / A_t "
+                  f"depth reaches {r['depth_triangle_max_m']:.3g} m (the largest vertex depth {r['depth_vertex_unspread_max_m']:.3g} m "
+                  f"from its own triangles); spread over the NEAREST_TRIANGLES nearest where a vertex's triangles are "
+                  f"smaller than the re-meshing edge, {1e3 * r['depth_vertex_max_m']:.2f} mm. Trimmed (thinner than the "
+                  f"DEM resolves): {1e6 * r['trimmed_m3']:.1f} cm³; depth scale of the volume's secant steps "
+                  f"{r['depth_scale']:.3f}.", ""]
     if unworn:
         lines += ["The screw flight re-meshed with no wear, against the original surface:", "",
                   "| edge [mm] | wall [s] | triangles | vertices from the original, median / 99 % / max [mm] | "

@@ -14,7 +14,10 @@ normal collisions above seed 001's 0.1 J/kg (Sec. 4.2.3).
 One thread; each finished point is kept in ``benchmarks/vertimill_grid.partial/`` (JSON) and a rerun goes on
 from there; the report is written from every point on record.
 
-    python benchmarks/vertimill_grid.py [--steps 0 2 4] [--speeds 130 190] [--fillings 0.8]
+    python benchmarks/vertimill_grid.py [--steps 0 2 4] [--speeds 130 190] [--fillings 0.8] [--table]
+
+``--table`` writes the mill's surrogate table (``scenarios/tables/vertimill_vtm1500_1to10.npz``,
+:mod:`dem.vertical_table`) from the points on record.
 """
 from __future__ import annotations
 
@@ -42,6 +45,7 @@ from vertimill_campaign import SEED_SPECIFIC_ENERGY_J_KG  # noqa: E402
 
 CASE = ROOT / "scenarios" / "cases" / "vertimill_vtm1500_1to10.toml"
 PART = ROOT / "benchmarks" / "vertimill_grid.partial"
+TABLE = ROOT / "scenarios" / "tables" / "vertimill_vtm1500_1to10.npz"
 SPIN_UP_REV, MEASURE_REV = 2.0, 1.0
 
 
@@ -188,6 +192,8 @@ def main(argv=None) -> int:
     ap.add_argument("--speeds", type=float, nargs="+", default=[130.0, 190.0])
     ap.add_argument("--fillings", type=float, nargs="+", default=[0.8])
     ap.add_argument("--report-only", action="store_true", help="write the report from the points on record")
+    ap.add_argument("--table", action="store_true",
+                    help=f"write the mill's surrogate table ({TABLE.relative_to(ROOT)}) from the points on record")
     a = ap.parse_args(argv)
     case = MillCase.from_toml(CASE)
     camp_rows = campaign_rows()
@@ -207,7 +213,28 @@ def main(argv=None) -> int:
                     os.replace(tmp, f)
     rows = [json.loads(f.read_text()) for f in sorted(PART.glob("rpm_*.json"))]
     report(rows, camp_rows)
+    if a.table:
+        write_table(case, rows)
     return 0
+
+
+def write_table(case: MillCase, rows: list) -> None:
+    """The mill's table (dem.vertical_table) from the grid's own points: speed x filling x the steps that
+    every speed and filling has (the campaign's 87 rpm rows, another protocol, are not among them)."""
+    from milltwin.dem.vertical_table import vertical_mill_table
+
+    combos = {(r["rpm"], r["filling_fraction"]) for r in rows}
+    steps = sorted(set.intersection(*({r["step"] for r in rows if (r["rpm"], r["filling_fraction"]) == c}
+                                      for c in combos)))
+    pts = [r for r in rows if r["step"] in steps]
+    t = vertical_mill_table(case, pts, provenance={
+        "made_by": "benchmarks/vertimill_grid.py --table", "campaign_steps": steps,
+        "campaign": "benchmarks/vertimill_campaign.md (the 87 rpm campaign whose worn flights each point runs)",
+        "protocol": f"a bed settled at its filling around the new screw, {SPIN_UP_REV:g} revolutions of spin-up on "
+                    f"the point's flight, {MEASURE_REV:g} measured"})
+    TABLE.parent.mkdir(exist_ok=True)
+    t.save(TABLE)
+    print(f"wrote {TABLE.relative_to(ROOT)}: {len(pts)} points, steps {steps}")
 
 
 if __name__ == "__main__":

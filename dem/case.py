@@ -269,6 +269,7 @@ class MillCase:
     mill_type: str = "tumbling"                # tumbling (gravity -y, the shell turns) | vertical (gravity -z, the
                                                # chamber stands, the drum meshes turn: a stirred mill's screw)
     meshes: tuple = ()                         # dem.mesh.WallMesh walls, in the lab frame at angle 0
+    rated_speed_rad_s: float | None = None     # a vertical mill's rated agitator speed (its table's speed axis' 1)
     description: str = ""
     source: str = ""
     case_path: str | None = None
@@ -459,6 +460,13 @@ class MillCase:
             if w > 2.0 * wc and mill_type == "tumbling":
                 raise InputError("speed.rpm", w * 60 / (2 * math.pi),
                                  f"must be <= 2 x critical ({2 * wc * 60 / (2 * math.pi):.3f} rpm)")
+        rated = None
+        if speed.has("rated_rpm"):
+            if mill_type != "vertical":
+                raise InputError("speed.rated_rpm", speed.data["rated_rpm"],
+                                 "is a vertical mill's (its agitator's rated speed); a tumbling mill's speeds are "
+                                 "fractions of its critical speed")
+            rated = speed.get("rated_rpm", "float", check=pos, allowed="must be > 0") * 2 * math.pi / 60
         speed.finish()
 
         # materials first: other tables refer to them by name
@@ -721,7 +729,7 @@ class MillCase:
                    tangential_stiffness_ratio=kt_ratio if kt_ratio is not None else 2.0 / 7.0,
                    numerics=numerics, initial_positions=init, wear=wear, spectra=spectra, lifters=lifters, stress=stress,
                    backing_radius_m=backing, end_walls=end_walls, mill_type=mill_type, meshes=tuple(meshes),
-                   liner_walls=liner_walls, end_wall_material=end_mat,
+                   liner_walls=liner_walls, end_wall_material=end_mat, rated_speed_rad_s=rated,
                    description=description,
                    source=source, case_path=case_path)
         case.check()

@@ -35,7 +35,12 @@ class MillDescription:
     case_name                  -       the DEM case (or named mill) it describes
     charge_density_kg_m3       kg/m^3  bulk density of the ball and rock charge (None: not known)
     mill_empty_mass_kg         kg      shell, ends, trunnions and ring gear (0: not known)
+    rated_speed_rad_s          rad/s   a vertical stirred mill's rated agitator speed (0: a
+                                       tumbling mill; its critical speed is then NaN)
     ========================== ======= =========================================================
+
+    The twin's speeds are fractions of :attr:`reference_speed_rad_s`: the critical speed of a tumbling
+    mill, the rated agitator speed of a vertical one (:data:`millbase.table_schema.SPEED_REFERENCE`).
     """
     inside_diameter_m: float
     full_length_m: float
@@ -46,6 +51,26 @@ class MillDescription:
     case_name: str = ""
     charge_density_kg_m3: float | None = None
     mill_empty_mass_kg: float = 0.0
+    rated_speed_rad_s: float = 0.0
+
+    @property
+    def speed_axis(self) -> str:
+        """The table axis of this mill's speed (``speed_fraction_critical`` or ``speed_fraction_rated``)."""
+        return "speed_fraction_rated" if self.rated_speed_rad_s > 0 else "speed_fraction_critical"
+
+    @property
+    def reference_speed_rad_s(self) -> float:
+        """The speed the twin's speed fractions are of [rad/s]: rated (vertical) or critical (tumbling)."""
+        return self.rated_speed_rad_s if self.rated_speed_rad_s > 0 else self.critical_speed_rad_s
+
+    @property
+    def speed_reference(self) -> str:
+        """How an operator reads a speed fraction of this mill: "critical" or "rated" (as in "% of ...")."""
+        return "rated" if self.rated_speed_rad_s > 0 else "critical"
+
+    def rpm(self, speed_fraction):
+        """Speed fraction(s) -> rev/min."""
+        return np.asarray(speed_fraction) * self.reference_speed_rad_s * 60.0 / (2.0 * math.pi)
 
     @property
     def volume_m3(self) -> float:
@@ -71,17 +96,21 @@ class MillDescription:
         """From a table's meta (checked by :func:`millbase.table_schema.check_table`)."""
         rho = meta.get("charge_density_kg_m3")
         return cls(float(meta["inside_diameter_m"]), float(meta["full_length_m"]),
-                   float(meta["critical_speed_rad_s"]), float(meta["liner_mass_new_kg"]),
+                   float(meta.get("critical_speed_rad_s", math.nan)), float(meta["liner_mass_new_kg"]),
                    float(meta["liner_wearable_mass_kg"]), float(meta["liner_density_kg_m3"]),
                    str(meta.get("case_name", "")), None if rho is None else float(rho),
-                   float(meta.get("mill_empty_mass_kg", 0.0)))
+                   float(meta.get("mill_empty_mass_kg", 0.0)), float(meta.get("rated_speed_rad_s", 0.0)))
 
     def meta(self) -> dict:
         """The description as table meta (names of :data:`millbase.table_schema.META`)."""
         m = {"case_name": self.case_name, "inside_diameter_m": self.inside_diameter_m,
-             "full_length_m": self.full_length_m, "critical_speed_rad_s": self.critical_speed_rad_s,
+             "full_length_m": self.full_length_m,
              "mill_internal_volume_m3": self.volume_m3, "liner_density_kg_m3": self.liner_density_kg_m3,
              "liner_mass_new_kg": self.liner_mass_new_kg, "liner_wearable_mass_kg": self.liner_wearable_mass_kg}
+        if self.rated_speed_rad_s > 0:
+            m.update(rated_speed_rad_s=self.rated_speed_rad_s, mill_type="vertical")
+        else:
+            m["critical_speed_rad_s"] = self.critical_speed_rad_s
         if self.charge_density_kg_m3 is not None:
             m["charge_density_kg_m3"] = self.charge_density_kg_m3
         if self.mill_empty_mass_kg:

@@ -8,8 +8,10 @@ constants of this module and checks a table once with :func:`check_table`.
 
 Axes (in grid order, :data:`STANDARD_AXES`): ``speed_fraction_critical`` s [-] = mill speed / critical
 speed; ``filling_fraction`` J [-] = charge bed volume (voids included) / mill internal volume;
-``liner_state`` w [-] = fraction of the wearable liner volume lost (0 new). Outputs are for the full mill
-length, SI.
+``liner_state`` w [-] = fraction of the wearable liner volume lost (0 new). A vertical stirred mill has
+no critical speed: its table's first axis is ``speed_fraction_rated``, the agitator's speed over its
+rated speed (meta ``rated_speed_rad_s``; :data:`VERTICAL_AXES`), and its wearable liner is the screw's.
+Outputs are for the full mill length, SI.
 """
 from __future__ import annotations
 
@@ -33,13 +35,19 @@ def _declare(*items) -> dict:
 
 # ------------------------------------------------------------------------------------------- axes
 SPEED = "speed_fraction_critical"
+SPEED_RATED = "speed_fraction_rated"
 FILLING = "filling_fraction"
 LINER_STATE = "liner_state"
 STANDARD_AXES = (SPEED, FILLING, LINER_STATE)
-"""The axes of a mill table, in grid order."""
+"""The axes of a tumbling mill's table, in grid order."""
+VERTICAL_AXES = (SPEED_RATED, FILLING, LINER_STATE)
+"""The axes of a vertical stirred mill's table, in grid order."""
+SPEED_REFERENCE = {SPEED: ("critical_speed_rad_s", "critical"), SPEED_RATED: ("rated_speed_rad_s", "rated")}
+"""Speed axis -> (the mill fact it is a fraction of, the word an operator reads: "% of critical")."""
 
 AXES = _declare(
     Quantity(SPEED, "1", "mill speed / critical speed sqrt(2 g / D)"),
+    Quantity(SPEED_RATED, "1", "agitator (screw) speed / its rated speed rated_speed_rad_s (a vertical stirred mill)"),
     Quantity(FILLING, "1", "charge bed volume (voids included) / mill internal volume; the ball loading where the "
              "meta has ore_in_bed_voids_kg_m3 (millbase.charge)"),
     Quantity(LINER_STATE, "1", "fraction of the wearable liner volume lost (0: new liner)"),
@@ -110,6 +118,8 @@ META = _declare(
     Quantity("shell_length_m", "m", "shell length between the end walls"),
     Quantity("dem_slice_length_m", "m", "axial length of the simulated slice"),
     Quantity("critical_speed_rad_s", "rad/s", "critical speed sqrt(2 g / D)"),
+    Quantity("rated_speed_rad_s", "rad/s", "rated agitator speed of a vertical stirred mill (its speed axis' 1)"),
+    Quantity("mill_type", "", "tumbling or vertical (dem.MillCase.mill_type; absent: tumbling)"),
     Quantity("mill_internal_volume_m3", "m^3", "pi D^2 / 4 x full length"),
     Quantity("charge_density_kg_m3", "kg/m^3", "bulk density of the ball and rock charge (voids included)"),
     Quantity("bulk_porosity", "1", "void fraction of the charge bed"),
@@ -131,7 +141,22 @@ META = _declare(
 
 REQUIRED_META = ("inside_diameter_m", "full_length_m", "critical_speed_rad_s", "liner_wearable_mass_kg",
                  "liner_density_kg_m3", "liner_mass_new_kg")
-"""Mill facts every table must carry (positive, finite), read by the twin and the controller."""
+"""Mill facts every tumbling mill's table must carry (positive, finite), read by the twin and the
+controller; a vertical mill's carries ``rated_speed_rad_s`` in place of the critical speed."""
+
+
+def speed_axis(axes) -> str:
+    """The speed axis among ``axes`` (names): :data:`SPEED` or :data:`SPEED_RATED`."""
+    found = [a for a in axes if a in SPEED_REFERENCE]
+    if len(found) != 1:
+        raise InputError("table axes", list(axes), f"need exactly one speed axis of {list(SPEED_REFERENCE)}")
+    return found[0]
+
+
+def required_meta(axes) -> tuple:
+    """The mill facts a table with these axes must carry (:data:`REQUIRED_META`, its speed reference)."""
+    ref = SPEED_REFERENCE[speed_axis(axes)][0]
+    return tuple(ref if k == "critical_speed_rad_s" else k for k in REQUIRED_META)
 
 
 def unit(name: str) -> str:
@@ -164,12 +189,14 @@ def check_table(table, outputs=(NET_POWER, WEAR_RATE), field: str = "table", lab
     missing = [o for o in outputs if o not in table.outputs]
     if missing:
         raise InputError(field, label, f"lacks outputs {missing} (has {list(table.outputs)})")
-    if tuple(table.axes) != STANDARD_AXES:
-        raise InputError(field, label, f"has axes {list(table.axes)}; milltwin needs {list(STANDARD_AXES)}")
-    miss = [k for k in REQUIRED_META if k not in table.meta]
+    if tuple(table.axes) not in (STANDARD_AXES, VERTICAL_AXES):
+        raise InputError(field, label, f"has axes {list(table.axes)}; milltwin needs {list(STANDARD_AXES)} (a "
+                         f"vertical stirred mill: {list(VERTICAL_AXES)})")
+    need = required_meta(table.axes)
+    miss = [k for k in need if k not in table.meta]
     if miss:
         raise InputError(field, label, f"lacks mill facts {miss} in its meta")
-    for k in REQUIRED_META:
+    for k in need:
         v = table.meta[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise InputError(field, label, f"has meta {k} = {v!r}; it must be a positive number")

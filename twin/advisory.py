@@ -1,6 +1,7 @@
 """Operator advisory: the recommended mill speed now, for the current filling, liner state and ore hardness.
 
-Steady-state optimiser over the speed band (fractions of critical speed): every candidate speed is
+Steady-state optimiser over the speed band (fractions of the mill's reference speed: critical for a
+tumbling mill, the rated agitator speed for a vertical stirred mill): every candidate speed is
 evaluated on the surrogates (:func:`twin.tables.operating_point`: net power, useful grinding power,
 wear rate, throughput by the specific-energy method, cost per tonne of energy plus liner), candidates
 drawing more than the power limit are infeasible, and the best feasible candidate (lowest cost per
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from milltwin.millbase import table_schema as schema
 from milltwin.millbase.errors import InputError
 
 from .tables import check_speed_band, grinding_output, operating_point
@@ -28,13 +30,21 @@ from .tables import check_speed_band, grinding_output, operating_point
 
 @dataclass
 class Advice:
-    speed_fraction_critical: float
+    speed_fraction: float       # of the reference speed (``speed_axis``)
     speed_rpm: float
     point: dict                 # operating_point at the recommended speed (scalars)
-    candidates: "object"        # pandas DataFrame, one row per candidate speed
+    candidates: "object"        # pandas DataFrame, one row per candidate speed (speed under ``speed_axis``)
     reason: str
     binding: str                # "optimum" | "power_limit" | "band_low" | "band_high"
     objective: str
+    speed_axis: str = schema.SPEED
+
+    @property
+    def speed_fraction_critical(self) -> float:
+        """The recommended speed as a fraction of critical (a tumbling mill's table only)."""
+        if self.speed_axis != schema.SPEED:
+            raise AttributeError(f"a {self.speed_axis} advice has no fraction of critical speed")
+        return self.speed_fraction
 
 
 def _scalar(d):
@@ -72,7 +82,7 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
         if on_infeasible == "raise":
             raise InputError("operation.max_power_W", max_power_W,
                              f"no speed in the band draws less (lowest {pts['net_power_W'].min():.4g} W at "
-                             f"{s[np.argmin(pts['net_power_W'])]:.3f} of critical)")
+                             f"{s[np.argmin(pts['net_power_W'])]:.3f} of {facts.speed_reference})")
         forced = "power_limit_exceeded"
     feed_ok = (np.ones(s.shape, bool) if min_throughput_t_h is None
                else pts["throughput_t_h"] >= float(min_throughput_t_h))
@@ -108,7 +118,8 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
             best = float(r.x)
     p = _scalar(operating_point(t, facts, econ, best, filling_fraction, liner_state, **kw))
     p["cost_per_t_se"] = float(_cost_se(t, econ, best, filling_fraction, liner_state, p, wear_scale_factor_rel_sd))
-    rpm = best * facts.critical_speed_rad_s * 60.0 / (2.0 * np.pi)
+    rpm = float(facts.rpm(best))
+    ax_name = schema.speed_axis(t.axes)
     # what decided it
     tol = 1e-3 * (hi - lo)
     power_bound = max_power_W is not None and p["net_power_W"] >= 0.995 * max_power_W
@@ -126,7 +137,7 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
     else:
         binding = "optimum"
     rows = pd.DataFrame({
-        "speed_fraction_critical": s, "speed_rpm": s * facts.critical_speed_rad_s * 60 / (2 * np.pi),
+        ax_name: s, "speed_rpm": facts.rpm(s),
         "net_power_W": pts["net_power_W"], "useful_power_W": pts["useful_power_W"],
         "grinding_power_W": pts["grinding_power_W"], "wear_volume_rate_m3_s": pts["wear_volume_rate_m3_s"],
         "liner_state_rate_per_h": pts["liner_state_rate_1_s"] * 3600.0, "throughput_t_h": pts["throughput_t_h"],
@@ -142,16 +153,17 @@ def advise(t, facts, econ, *, filling_fraction: float, liner_state: float, band,
     d = rows["cost_per_t"] - p["cost_per_t"]
     same = rows["feasible"] & (np.abs(d) <= 2.0 * np.hypot(se_t, se_b))
     rows["indistinguishable_from_best"] = same
-    reason = _reason(binding, objective, best, p, rows, max_power_W, currency, min_throughput_t_h)
+    reason = _reason(binding, objective, best, p, rows, max_power_W, currency, min_throughput_t_h, ax_name)
     if objective == "min_cost_per_tonne" and np.isfinite(p["cost_per_t"]):
         reason += f" Cost per tonne {p['cost_per_t']:.3g} ± {p['cost_per_t_se']:.2g} {currency}/t (1 sigma, table and calibration)"
-        band_s = rows.loc[same, "speed_fraction_critical"]
+        band_s = rows.loc[same, ax_name]
         if len(band_s) >= 2:
-            reason += (f"; candidates from {100 * band_s.min():.0f} to {100 * band_s.max():.0f} % of critical cannot be "
+            reason += (f"; candidates from {100 * band_s.min():.0f} to {100 * band_s.max():.0f} % of "
+                       f"{schema.SPEED_REFERENCE[ax_name][1]} cannot be "
                        "told apart from it within two standard errors.")
         else:
             reason += "; no other candidate is within two standard errors of it."
-    return Advice(float(best), float(rpm), p, rows, reason, binding, objective)
+    return Advice(float(best), rpm, p, rows, reason, binding, objective, ax_name)
 
 
 def _cost_se(t, econ, s, J, w, pts, wear_rel_sd=0.0):
@@ -183,8 +195,8 @@ def _cost_se(t, econ, s, J, w, pts, wear_rel_sd=0.0):
     return se
 
 
-def _reason(binding, objective, s, p, rows, pmax, cur, feed=None):
-    pct = f"{100 * s:.1f} % of critical"
+def _reason(binding, objective, s, p, rows, pmax, cur, feed=None, ax_name=schema.SPEED):
+    pct = f"{100 * s:.1f} % of {schema.SPEED_REFERENCE[ax_name][1]}"
     cost = f"{p['cost_per_t']:.3g} {cur}/t"
     if binding == "power_limit_exceeded":
         return (f"Run at {pct}: every speed in the band draws more than the {pmax / 1e3:.4g} kW limit at the tracked "
@@ -201,7 +213,8 @@ def _reason(binding, objective, s, p, rows, pmax, cur, feed=None):
                 f"{p['net_power_W'] / 1e3:.4g} kW, the {pmax / 1e3:.4g} kW limit) at {cost}.")
     if objective == "max_throughput":
         edge = {"band_high": "the top of the allowed speed band", "band_low": "the bottom of the allowed band"}
-        where = edge.get(binding, "the throughput peak, beyond which the charge centrifuges and grinds less")
+        where = edge.get(binding, "the throughput peak" + (", beyond which the charge centrifuges and grinds less"
+                                                           if ax_name == schema.SPEED else ""))
         return f"Run at {pct}: {where} gives the most ore ground, {p['throughput_t_h']:.4g} t/h at {cost}."
     feas = rows[rows["feasible"]]
     lo, hi = feas.iloc[0], feas.iloc[-1]
@@ -212,5 +225,5 @@ def _reason(binding, objective, s, p, rows, pmax, cur, feed=None):
         return (f"Run at {pct}, the bottom of the band: faster running costs more per tonne ({hi['cost_per_t']:.3g} "
                 f"against {cost}), as liner wear and energy grow faster than throughput.")
     return (f"Run at {pct}: the lowest cost per tonne ({cost}); slower speeds grind too little for the power drawn "
-            f"({lo['cost_per_t']:.3g} {cur}/t at {100 * lo['speed_fraction_critical']:.0f} %), faster ones wear the liner "
-            f"more than they add throughput ({hi['cost_per_t']:.3g} {cur}/t at {100 * hi['speed_fraction_critical']:.0f} %).")
+            f"({lo['cost_per_t']:.3g} {cur}/t at {100 * lo[ax_name]:.0f} %), faster ones wear the liner "
+            f"more than they add throughput ({hi['cost_per_t']:.3g} {cur}/t at {100 * hi[ax_name]:.0f} %).")

@@ -159,6 +159,18 @@ def check_inputs(sc):
 
     t = load_table(sc.mill.table_path, case)
     facts = mill_facts(t)
+    op = getattr(sc, "operation", None)
+    if op is not None:
+        from milltwin.millbase import table_schema as schema
+
+        axis = schema.speed_axis(t.axes)
+        if op.speed_axis != axis:
+            # (a vertical mill's table has its speed as a fraction of the agitator's rated speed; only the
+            # advisory takes such a band, twin.scenario)
+            raise InputError(f"operation.speed_band_{op.speed_axis[len('speed_'):]}", list(op.speed_band),
+                             f"the table {Path(sc.mill.table_path).name} has the speed axis {axis}: give "
+                             f"operation.speed_band_{axis[len('speed_'):]}"
+                             + ("" if axis == schema.SPEED else " (an operator advisory)"))
     if sc.liner is not None and sc.liner.measurements_csv is not None:
         from .calibration import check_against_table, read_measurements
 
@@ -318,14 +330,18 @@ def _advisory(sc, case, out, store):
     w_rel, rel_info = _reline_state(sc, facts)
     econ = _economics(sc, facts, w_rel)
     op = sc.operation
-    a = advise(t, facts, econ, filling_fraction=op.filling_fraction, liner_state=w, band=op.speed_band_fraction_critical,
+    from milltwin.millbase import table_schema as schema
+
+    axis = op.speed_axis                 # (the table's: check_inputs)
+    ref = schema.SPEED_REFERENCE[axis][1]
+    a = advise(t, facts, econ, filling_fraction=op.filling_fraction, liner_state=w, band=op.speed_band,
                objective=op.objective, max_power_W=op.max_power_W, candidates=op.candidates,
                wear_scale_factor=sc.liner.wear_scale_factor, currency=sc.economics.currency,
                wear_scale_factor_rel_sd=sc.liner.wear_scale_factor_rel_sd or 0.0)
     cur = sc.economics.currency
     fig, ax = rp.figure(3, 1, size=(8, 8), sharex=True)
     c = a.candidates
-    x = 100 * c["speed_fraction_critical"]
+    x = 100 * c[axis]
     ax[0, 0].plot(x, c["net_power_W"] / 1e3, "o-", label="net power")
     if np.isfinite(c["useful_power_W"]).any():
         ax[0, 0].plot(x, c["useful_power_W"] / 1e3, "s--", label="useful grinding power")
@@ -342,22 +358,22 @@ def _advisory(sc, case, out, store):
     ax[2, 0].plot(x, c["energy_cost_per_t"], "--", label="energy")
     ax[2, 0].plot(x, c["liner_cost_per_t"], ":", label="liner")
     ax[2, 0].set_ylabel(f"cost [{cur}/t]")
-    ax[2, 0].set_xlabel("speed [% of critical]")
+    ax[2, 0].set_xlabel(f"speed [% of {ref}]")
     ax[2, 0].legend(fontsize=8)
     for axx in ax[:, 0]:
-        axx.axvline(100 * a.speed_fraction_critical, color="k", lw=0.8)
+        axx.axvline(100 * a.speed_fraction, color="k", lw=0.8)
     img = rp.save(fig, out / "candidates.png")
     rec = a.point
     charge = charge_rows(t, facts, op.filling_fraction, econ.ball_filling_fraction, econ.ore_bulk_density_kg_m3)
-    results = {"recommended_speed_fraction_critical": a.speed_fraction_critical, "recommended_speed_rpm": a.speed_rpm,
-               "recommended_speed_rad_s": a.speed_fraction_critical * facts.critical_speed_rad_s,
+    results = {f"recommended_{axis}": a.speed_fraction, "recommended_speed_rpm": a.speed_rpm,
+               "recommended_speed_rad_s": a.speed_fraction * facts.reference_speed_rad_s,
                "reason": a.reason, "binding": a.binding, "objective": a.objective,
                "at_recommended": rec, "liner_state": w, "filling_fraction": op.filling_fraction,
                "charge": dict(charge),
                "hardness_factor": sc.ore.hardness_factor, "wear_scale_factor": sc.liner.wear_scale_factor,
                "relining": rel_info, "liner_state_end": w, "store_role": "observed"}
     sec = rp.Section("Recommended speed", [a.reason], [(img, "Candidate speeds: power, throughput and wear, cost per tonne")],
-                     [("At the recommended speed", [("speed [% of critical]", 100 * a.speed_fraction_critical),
+                     [("At the recommended speed", [(f"speed [% of {ref}]", 100 * a.speed_fraction),
                                                      ("speed [rpm]", a.speed_rpm), ("net power [kW]", rec["net_power_W"] / 1e3),
                                                      ("throughput [t/h]", rec["throughput_t_h"]),
                                                      (f"cost [{cur}/t]", rec["cost_per_t"]),

@@ -95,12 +95,23 @@ class OreSpec:
 @dataclass(frozen=True)
 class OperationSpec:
     filling_fraction: float                    # the table's filling: charge filling, or ball loading (millbase.charge)
-    speed_band_fraction_critical: tuple[float, float]
+    speed_band_fraction_critical: tuple[float, float] | None   # a tumbling mill's band (None: a vertical mill)
     speed_fraction_critical: float | None = None      # current / scheduled speed (closed loop start)
     max_power_W: float | None = None
     objective: str = "min_cost_per_tonne"
     candidates: int = 9
     ore_holdup_kg: float | None = None                # closed loop: the holdup at the start [kg]
+    speed_band_fraction_rated: tuple[float, float] | None = None   # a vertical stirred mill's (agitator) band
+
+    @property
+    def speed_axis(self) -> str:
+        """The table speed axis the band is on (millbase.table_schema.SPEED_REFERENCE)."""
+        return "speed_fraction_rated" if self.speed_band_fraction_rated is not None else "speed_fraction_critical"
+
+    @property
+    def speed_band(self) -> tuple[float, float]:
+        """The speed band, fractions of the reference speed of :attr:`speed_axis`."""
+        return self.speed_band_fraction_rated or self.speed_band_fraction_critical
 
 
 @dataclass(frozen=True)
@@ -445,15 +456,35 @@ def _ore(t: _T, kind) -> OreSpec:
 
 
 def _band(t: _T, key):
-    v = t.get(key, "list", allowed="[low, high] fractions of critical speed")
+    """A speed band: fractions of critical speed (below 1: a tumbling charge centrifuges at 1), or of a
+    vertical mill's rated agitator speed (up to 1, the rated speed)."""
+    rated = key.endswith("_rated")
+    what = "rated agitator speed" if rated else "critical speed"
+    v = t.get(key, "list", allowed=f"[low, high] fractions of {what}")
     ok = (len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
-    if not ok or not (0.0 < v[0] < v[1] < 1.0):
-        raise InputError(t.name(key), v, "must be [low, high] with 0 < low < high < 1 (fractions of critical speed)")
+    if not ok or not (0.0 < v[0] < v[1] and (v[1] <= 1.0 if rated else v[1] < 1.0)):
+        raise InputError(t.name(key), v, f"must be [low, high] with 0 < low < high {'<=' if rated else '<'} 1 "
+                         f"(fractions of {what})")
     return float(v[0]), float(v[1])
 
 
 def _operation(t: _T, kind) -> OperationSpec:
     J = t.get("filling_fraction", "float", check=_fraction_open, allowed="charge filling in (0, 1)")
+    if t.has("speed_band_fraction_rated"):
+        if t.has("speed_band_fraction_critical"):
+            raise InputError(t.name("speed_band_fraction_rated"), t.data["speed_band_fraction_rated"],
+                             "give one speed band: speed_band_fraction_critical (a tumbling mill) or "
+                             "speed_band_fraction_rated (a vertical stirred mill), not both")
+        if kind != "operator_advisory":
+            raise InputError(t.name("speed_band_fraction_rated"), t.data["speed_band_fraction_rated"],
+                             f"a vertical stirred mill's band serves the operator advisory only; {kind} needs a "
+                             "tumbling mill's speed_band_fraction_critical")
+        rated = _band(t, "speed_band_fraction_rated")
+        pmax = t.get("max_power_W", "float", None, check=lambda v: 0 < v <= 1e9, allowed="must be in (0, 1e9] W")
+        obj = t.choice("objective", ("min_cost_per_tonne", "max_throughput"), "min_cost_per_tonne")
+        n = t.get("candidates", "int", 9, check=lambda v: 3 <= v <= 201, allowed="must be in [3, 201]")
+        t.finish()
+        return OperationSpec(J, None, None, pmax, obj, n, None, rated)
     band = _band(t, "speed_band_fraction_critical")
     s = t.get("speed_fraction_critical", "float", None, check=lambda v: band[0] <= v <= band[1],
               allowed=f"must lie in the speed band {list(band)}")

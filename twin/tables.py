@@ -103,11 +103,13 @@ class Economics:
 
 
 def check_speed_band(t, band) -> tuple[float, float]:
-    """The speed band (fractions of critical), refused unless it lies on the table's speed axis."""
+    """The speed band (fractions of the table's reference speed: critical, or a vertical mill's rated),
+    refused unless it lies on the table's speed axis."""
     lo, hi = band
-    ax = t.axes["speed_fraction_critical"]
+    name = schema.speed_axis(t.axes)
+    ax = t.axes[name]
     if lo < ax[0] - 1e-12 or hi > ax[-1] + 1e-12:
-        raise InputError("operation.speed_band_fraction_critical", [lo, hi],
+        raise InputError(f"operation.speed_band_{name[len('speed_'):]}", [lo, hi],
                          f"must lie within the table's speed axis [{ax[0]:g}, {ax[-1]:g}]")
     return float(lo), float(hi)
 
@@ -121,10 +123,11 @@ def grinding_output(t, econ: Economics) -> str:
     return mode
 
 
-def operating_point(t, facts: MillFacts, econ: Economics, speed_fraction_critical, filling_fraction, liner_state,
+def operating_point(t, facts: MillFacts, econ: Economics, speed_fraction, filling_fraction, liner_state,
                     wear_scale_factor: float = 1.0, hardness_factor=None, extrapolation: str = "raise",
                     charge_factor=1.0, power_bias_W=0.0, holdup_kg=None) -> dict:
-    """Everything the advisory and liner life need at (s, J, w), vectorised (numpy broadcasting).
+    """Everything the advisory and liner life need at (s, J, w), vectorised (numpy broadcasting); s is a
+    fraction of the table's reference speed (its speed axis, :func:`millbase.table_schema.speed_axis`).
 
     A tracked plant (:mod:`twin.tracking`) adds what its estimator knows: ``charge_factor`` k multiplies the
     table's power and wear (the charge-mass factor of an ore holdup in the bed's voids,
@@ -132,12 +135,12 @@ def operating_point(t, facts: MillFacts, econ: Economics, speed_fraction_critica
     tracked table-against-plant bias: it costs energy and counts against the power limit, but grinds
     nothing, as in the tracker's own model) and ``holdup_kg`` is the holdup of the breakage kinetics.
 
-    Returns a dict of arrays: ``net_power_W``, ``electrical_power_W``, ``grinding_power_W``,
+    Returns a dict of arrays: the speed under the table's speed-axis name, ``net_power_W``, ``electrical_power_W``, ``grinding_power_W``,
     ``useful_power_W`` (NaN where the table has none), ``wear_volume_rate_m3_s`` (scaled by k),
     ``liner_state_rate_1_s``, ``throughput_kg_s``, ``throughput_t_h``, ``energy_cost_rate_per_s``,
     ``liner_cost_rate_per_s``, ``cost_per_t``, ``specific_energy_kWh_t``.
     """
-    s, J, w = np.broadcast_arrays(*(np.asarray(v, float) for v in (speed_fraction_critical, filling_fraction, liner_state)))
+    s, J, w = np.broadcast_arrays(*(np.asarray(v, float) for v in (speed_fraction, filling_fraction, liner_state)))
     ev = lambda name: t.evaluate(name, s, J, w, extrapolation=extrapolation)
     k = np.asarray(charge_factor, float)
     P_table = k * ev(schema.NET_POWER)
@@ -166,7 +169,7 @@ def operating_point(t, facts: MillFacts, econ: Economics, speed_fraction_critica
     cost = cm.cost_per_t(p_el, wear, m_dot)
     with np.errstate(divide="ignore", invalid="ignore"):
         spec = np.where(m_dot > 0, p_el / J_PER_KWH / (m_dot / 1000.0), np.inf)
-    return {"speed_fraction_critical": s, "filling_fraction": J, "liner_state": w,
+    return {schema.speed_axis(t.axes): s, "filling_fraction": J, "liner_state": w,
             "net_power_W": P, "electrical_power_W": p_el, "grinding_power_W": Pg, "useful_power_W": useful,
             "wear_volume_rate_m3_s": wear, "liner_state_rate_1_s": dwdt, "throughput_kg_s": m_dot,
             "throughput_t_h": m_dot * 3.6, "energy_cost_rate_per_s": energy_rate,
