@@ -13,8 +13,10 @@ Two cases:
   surface, how much of the surface is tilted from it (the share of the area whose normal is more than 5
   and 10 degrees off the closest original face's) and the surface area kept. A tilted surface is rough to
   the balls: the DEM's power on the 12.5 mm re-mesh was 10 % above the original's (BENCHMARKS.md);
-* the campaign's re-meshed flight (step 1, when the campaign's folder holds it) worn by the next step, as the
-  campaign re-meshes it: the cost of re-meshing a fine re-meshed surface, slivers among its triangles.
+* the campaign's re-meshed flight (step 1, when the campaign's folder holds it) worn by the next step: the
+  cost of re-meshing a fine re-meshed surface, slivers among its triangles;
+* the flight re-meshed with no wear four times over, each from the last output: the error that compounds
+  when a re-meshed surface is re-meshed (the campaign re-meshes from the original instead).
 
     python benchmarks/remesh.py [--quick]
 """
@@ -162,6 +164,39 @@ def restep_rows():
     return [row]
 
 
+def repeated_rows(times=4):
+    """The flight re-meshed with no wear ``times`` times over, each time from the last one's output: what
+    a campaign re-meshing its own re-meshed surface at every step would do to an unworn part (the campaign
+    re-meshes from the original with all the wear so far instead, dem.mesh_campaign)."""
+    import gpytoolbox
+
+    from milltwin.dem import MillCase
+    from milltwin.dem.mesh_campaign import campaign_edge_m
+    from milltwin.dem.remesh import level_set_worn_mesh
+
+    case = MillCase.from_toml(ROOT / "scenarios" / "cases" / "vertimill_vtm1500_1to10.toml")
+    fl = next(m for m in case.meshes if m.name == "screw_flight")
+    F = fl.triangles.astype(np.int32)
+    edge = campaign_edge_m(case, fl)
+    cur, rows = fl, []
+    for k in range(1, times + 1):
+        t0 = time.perf_counter()
+        cur = level_set_worn_mesh(cur, np.zeros(cur.n_triangles), edge_m=edge)
+        dt = time.perf_counter() - t0
+        d2, _, _ = gpytoolbox.squared_distance(cur.vertices_m, fl.vertices_m, F=F, use_cpp=True)
+        _, tid, _ = gpytoolbox.squared_distance(cur.corners().mean(axis=1), fl.vertices_m, F=F, use_cpp=True)
+        cosang = np.einsum("ij,ij->i", cur.normals(), fl.normals()[np.asarray(tid, int)])
+        ang = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+        a = cur.areas_m2()
+        dev = np.sqrt(d2)
+        rows.append({"times": k, "edge_mm": 1e3 * edge, "wall_s": dt, "triangles": cur.n_triangles,
+                     "deviation_99_mm": 1e3 * float(np.quantile(dev, 0.99)), "deviation_max_mm": 1e3 * float(dev.max()),
+                     "tilted_5deg": float(a[ang > 5].sum() / a.sum()), "tilted_10deg": float(a[ang > 10].sum() / a.sum()),
+                     "area_ratio": float(a.sum() / fl.areas_m2().sum())})
+        print(rows[-1], flush=True)
+    return rows
+
+
 def unworn_rows(edges):
     import gpytoolbox
 
@@ -202,7 +237,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     load0 = machine.load_average()
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    unworn = []
+    unworn, repeated = [], []
     if a.quick:
         rows = box_rows([0.001], [0.004])
     else:
@@ -210,6 +245,7 @@ def main(argv=None) -> int:
         restep = restep_rows()
         rows += restep
         unworn = unworn_rows([None, 0.0125, 0.004])
+        repeated = repeated_rows()
     tag = "remesh" + ("_quick" if a.quick else "")
     lines = [f"# Level-set re-meshing of worn meshes: spacing against error — `benchmarks/{tag}.py`", "",
              f"Measured {started} on {machine.description()}, one thread, load average {load0} before and "
@@ -230,8 +266,8 @@ def main(argv=None) -> int:
     for r in (r for r in rows if "depth_vertex_max_m" in r):
         lines += [f"The re-meshed flight's next step: its smallest triangle {r['area_min_m2']:.2g} m², whose W_t / A_t "
                   f"depth reaches {r['depth_triangle_max_m']:.3g} m (the largest vertex depth {r['depth_vertex_unspread_max_m']:.3g} m "
-                  f"from its own triangles); spread over the NEAREST_TRIANGLES nearest where a vertex's triangles are "
-                  f"smaller than the re-meshing edge, {1e3 * r['depth_vertex_max_m']:.2f} mm. Trimmed (thinner than the "
+                  f"from its own triangles); spread over the same face's triangles within the re-meshing edge (and the "
+                  f"NEAREST_TRIANGLES nearest), {1e3 * r['depth_vertex_max_m']:.2f} mm. Trimmed (thinner than the "
                   f"DEM resolves): {1e6 * r['trimmed_m3']:.1f} cm³; depth scale of the volume's secant steps "
                   f"{r['depth_scale']:.3f}.", ""]
     if unworn:
@@ -246,8 +282,20 @@ def main(argv=None) -> int:
                          f"{r['quality_p01']:.3f} / {r['quality_median']:.2f} |")
         lines += ["", "Tilted: the share of the re-meshed surface whose normal is more than 5° (10°) off the normal of "
                   "the closest original face; the original's corners are square, so the chamfers across them count.", ""]
+    if repeated:
+        lines += ["The flight re-meshed with no wear again and again, each time from the last output (at the campaign's "
+                  "edge), against the original surface:", "",
+                  "| times | wall [s] | triangles | vertices from the original, 99 % / max [mm] | area tilted > 5° / > 10° "
+                  "| area kept |", "|---|---|---|---|---|---|"]
+        for r in repeated:
+            lines.append(f"| {r['times']} | {r['wall_s']:.1f} | {r['triangles']} | {r['deviation_99_mm']:.2f} / "
+                         f"{r['deviation_max_mm']:.2f} | {100 * r['tilted_5deg']:.1f} % / {100 * r['tilted_10deg']:.1f} % | "
+                         f"{r['area_ratio']:.4f} |")
+        lines += ["", "Each re-meshing rounds the creases that the last one kept (its chamfers' dihedral angles fall "
+                  "below the feature threshold): a wear campaign re-meshes from the original mesh with all the wear "
+                  "so far (dem.mesh_campaign.to_original_triangles).", ""]
     (ROOT / "benchmarks" / f"{tag}.md").write_text("\n".join(lines))
-    (ROOT / "benchmarks" / f"{tag}.json").write_text(json.dumps({"started_utc": started, "rows": rows, "unworn": unworn}, indent=1))
+    (ROOT / "benchmarks" / f"{tag}.json").write_text(json.dumps({"started_utc": started, "rows": rows, "unworn": unworn, "repeated": repeated}, indent=1))
     print("\n".join(lines))
     return 0
 

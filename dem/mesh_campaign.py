@@ -7,7 +7,8 @@ operating time by the amount that removes the next equal share of their volume (
 factor C), moves their vertices by the worn depth (:func:`dem.mesh.worn_mesh`) or, where that would fold
 the surface (worn through a part thinner than the step's depth), re-meshes the worn solid through a level set
 (:func:`dem.remesh.level_set_worn_mesh`; the row's ``<mesh>_triangles`` changes and ``campaign.json`` lists
-the step under ``remeshed_steps``; from then on that mesh is re-meshed at every step, and what has become
+the step under ``remeshed_steps``; from then on that mesh is re-meshed at every step, always from the original
+mesh with all the wear so far booked to its triangles, :func:`to_original_triangles`, and what has become
 thinner than the DEM resolves, :func:`min_wall_thickness_m`, is trimmed off and reported as
 ``<mesh>_trimmed_m3``), and re-equilibrates the charge on the worn geometry. Parts of a mesh (a
 screw's base and intermediate liners, by height) can be followed apart: each part's share of the worn volume and its remaining fraction of its new volume.
@@ -63,6 +64,29 @@ def min_wall_thickness_m(case: MillCase) -> float:
     less than that limit can be nearer its far face and be pushed through; a worn part thinner than this is
     trimmed off at re-meshing (:func:`dem.remesh.level_set_worn_mesh`)."""
     return 2.0 * case.numerics.overlap_limit * _smallest_radius_m(case)
+
+
+def campaign_smoothing_m(case: MillCase) -> float:
+    """The radius [m] over which a campaign's re-meshing averages the triangles' measured wear: the
+    smallest particle's diameter. One measured window's wear per triangle is the noise of the few contacts
+    each triangle meets (:func:`dem.remesh.vertex_depths_m`); the wear that a plant's liner sums over its
+    life varies over the media's paths, which are a ball wide or more. On the 1:10 Vertimill, worn with the
+    re-meshing edge (6.3 mm) as the radius, the flight's power rose 13 % in two 10 % steps (seed 001:
+    it falls); BENCHMARKS.md."""
+    return 2.0 * _smallest_radius_m(case)
+
+
+def to_original_triangles(current: WallMesh, original: WallMesh, volumes_m3: np.ndarray) -> np.ndarray:
+    """Worn volumes [m^3] of ``current``'s triangles booked to ``original``'s (per original triangle): each
+    to the original triangle closest to its centroid (the surface it wore back from); the same triangles
+    when ``current`` is ``original`` with its nodes moved (the node-moving scheme keeps them)."""
+    if current.n_triangles == original.n_triangles and np.array_equal(current.triangles, original.triangles):
+        return np.asarray(volumes_m3, np.float64).copy()
+    import gpytoolbox
+
+    _, idx, _ = gpytoolbox.squared_distance(current.corners().mean(axis=1), original.vertices_m,
+                                            F=original.triangles.astype(np.int32), use_cpp=True)
+    return np.bincount(np.asarray(idx, np.int64), weights=volumes_m3, minlength=original.n_triangles)
 
 
 def _smallest_radius_m(case: MillCase) -> float:
@@ -175,6 +199,8 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
             k0, hours, accel = 0, 0.0, math.nan
             worn_parts = {p: 0.0 for p in parts}
             remeshed = {}                  # mesh name -> the steps whose geometry was re-meshed
+            cum = {}                       # mesh name -> worn volume so far per original triangle [m^3]
+            trim_so_far = {}               # mesh name -> volume trimmed from its worn solid so far [m^3]
             current = dict(names)
             sim = simulation if simulation is not None else Simulation(case)
             sim.case = case
@@ -184,6 +210,10 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
             k0, hours, accel, worn_parts, current, sim, res = (point[k] for k in (
                 "step", "hours", "accel", "worn_parts", "current", "sim", "res"))
             remeshed = point.get("remeshed", {})
+            if "cumulative_worn" not in point:
+                raise InputError("--resume", str(work), "was stopped before the campaigns booked their wear to the "
+                                 "original mesh; give --overwrite to start it again")
+            cum, trim_so_far = point["cumulative_worn"], point["trim_so_far"]
             _truncate_rows(work, k0)
         model = case.wear.models[0]
         trimmed_total = point.get("trimmed", {}) if point is not None else {}
@@ -231,9 +261,17 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
             trimmed = {}
             for w in wear_meshes:
                 sel = mesh_col == w
+                worn_now = rate_all[sel] * dt_op
+                # every step's wear, booked to the original mesh's triangles: a re-meshing starts from the
+                # original with all the wear so far, never from a re-meshed surface (each re-meshing of its
+                # own output rounds the creases that the last one kept: the 1:10 Vertimill's flight
+                # re-meshed four times with no wear had 12.7 % of its area tilted more than 10 degrees and
+                # its rim 2-6 mm off, against 2.5 % and 1 mm once; BENCHMARKS.md)
+                cum[w] = cum.get(w, np.zeros(names[w].n_triangles)) + to_original_triangles(current[w], names[w],
+                                                                                            worn_now)
                 if w not in remeshed:
                     try:
-                        new[w] = worn_mesh(current[w], rate_all[sel] * dt_op)
+                        new[w] = worn_mesh(current[w], worn_now)
                     except MeshFoldedError:
                         pass
                 if w not in new:
@@ -242,16 +280,17 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
                     # thinner than the DEM resolves; the triangles are new from this step on
                     info = {}
                     try:
-                        # (to the new mesh's edge length at every step: a re-meshed surface's own edges,
-                        # slivers among them, would shrink it step by step)
-                        new[w] = level_set_worn_mesh(current[w], rate_all[sel] * dt_op,
-                                                     edge_m=campaign_edge_m(case, names[w]), info=info,
-                                                     min_thickness_m=min_wall_thickness_m(case))
+                        new[w] = level_set_worn_mesh(names[w], cum[w], edge_m=campaign_edge_m(case, names[w]),
+                                                     info=info, min_thickness_m=min_wall_thickness_m(case),
+                                                     smoothing_m=campaign_smoothing_m(case))
                     except SimulationError as exc2:
                         raise SimulationError(f"mesh wear campaign step {k + 1} of {snapshots}: {exc2}; steps "
                                               f"0-{k} are kept in {work}") from None
                     remeshed[w] = remeshed.get(w, []) + [k + 1]
-                    trimmed[w] = (info["trimmed_volume_m3"], info["trimmed_z_m"])
+                    # the trim is of the whole worn solid: what this step adds to the trim so far
+                    added = max(info["trimmed_volume_m3"] - trim_so_far.get(w, 0.0), 0.0)
+                    trim_so_far[w] = max(info["trimmed_volume_m3"], trim_so_far.get(w, 0.0))
+                    trimmed[w] = (added, info["trimmed_z_m"])
             for p, sel in in_part.items():
                 worn_parts[p] += float(rate_all[sel].sum() * dt_op)
                 mname, z0, z1 = parts[p]
@@ -272,7 +311,8 @@ def mesh_wear_campaign(case: MillCase, wear_meshes, to_fraction: float, snapshot
             tmp = work / (RESUME_FILE + ".tmp")
             tmp.write_bytes(pickle.dumps({"plan": plan, "step": k + 1, "hours": hours, "accel": accel,
                                           "worn_parts": worn_parts, "current": current, "sim": sim, "res": res,
-                                          "remeshed": remeshed, "trimmed": trimmed_total}))
+                                          "remeshed": remeshed, "trimmed": trimmed_total, "cumulative_worn": cum,
+                                          "trim_so_far": trim_so_far}))
             os.replace(tmp, work / RESUME_FILE)
         table = pd.read_csv(work / "campaign.csv")
         (work / "campaign.json").write_text(json.dumps(

@@ -177,48 +177,47 @@ def pseudonormals(vertices: np.ndarray, triangles: np.ndarray):
 
 
 def vertex_depths_m(mesh: WallMesh, worn_volume_m3: np.ndarray, radius_m: float = 0.0) -> np.ndarray:
-    """Worn depth [m] at each vertex: the worn volume over the area of its triangles, so that a triangle's
-    linear depth field removes about its W_t.
+    """Worn depth [m] at each vertex: the worn volume over the area of its own triangles and, with
+    ``radius_m``, of the triangles of the same face about it (normal within FEATURE_DEG of the vertex's)
+    whose centroid lies within ``radius_m`` of it or is among its NEAREST_TRIANGLES nearest. So a
+    triangle's linear depth field removes about its W_t, and creases between faces stay sharp (a vertex
+    on a crease, its normal between the faces', keeps its own triangles).
 
-    With ``radius_m``, a vertex whose triangles cover less than half a regular fan of that edge (six
-    equilateral triangles) takes instead the triangles on its side (normal within 90 degrees of its own)
-    whose centroid lies within ``radius_m`` of it or is among its NEAREST_TRIANGLES nearest. The DEM
-    books the wear of a contact to the triangle that it touches, whatever its area, and seed 000's depth
-    W_t / A_t (eqs. 9-13) is noise on a triangle much smaller than the mesh resolves: on the 1:10
-    Vertimill's re-meshed flight, a 1e-10 m^2 sliver got 26 m of depth from one step, and its vertex
-    1.5 m. (Every vertex widened so would blur the depth across the creases of a coarse mesh: at an edge
-    between a worn face and an unworn one, more of the unworn face.)"""
+    Why spread: the DEM books the wear of a contact to the triangle it touches, whatever its area, and
+    seed 000's depth W_t / A_t (eqs. 9-13) is noise on triangles that few contacts meet in one measured
+    window. On the 1:10 Vertimill's re-meshed flight (21 k triangles of about 17 mm^2, 15 mm balls, one
+    revolution), W_t / A_t differed from its 7.5 mm neighbourhood's mean by 140 % (area-weighted rms) and
+    half the area had no wear at all: worn so, step by step, the flight grew a random relief of about a
+    millimetre on its 6 mm triangles (and a 1e-10 m^2 sliver got 26 m of depth, its vertex 1.5 m). Real
+    wear sums millions of revolutions, whose pattern varies over the media's paths, a ball's size or
+    more (:func:`dem.mesh_campaign.campaign_smoothing_m`)."""
     from scipy.sparse import coo_matrix
 
     a = mesh.areas_m2()
     nv, nt = len(mesh.vertices_m), mesh.n_triangles
     tri = np.asarray(mesh.triangles, np.int64)
-
-    def fan(rows, cols):
-        adj = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(nv, nt)).tocsr()
-        adj.data[:] = 1.0                                # (a pair found twice counts once)
-        return adj
-
-    adj = fan(tri.T.ravel(), np.tile(np.arange(nt), 3))
-    a_sum = adj @ a
-    small = np.nonzero(a_sum < 0.5 * 6.0 * 0.25 * math.sqrt(3.0) * radius_m ** 2)[0] if radius_m > 0 else []
-    if len(small):
+    rows, cols = [tri.T.ravel()], [np.tile(np.arange(nt), 3)]
+    if radius_m > 0:
         from scipy.spatial import cKDTree
 
         tree = cKDTree(mesh.corners().mean(axis=1))
-        near = tree.query_ball_point(mesh.vertices_m[small], r=radius_m)
-        vi = np.repeat(small, [len(x) for x in near])
+        near = tree.query_ball_point(mesh.vertices_m, r=radius_m)
+        vi = np.repeat(np.arange(nv), [len(x) for x in near])
         ti = np.fromiter((t for x in near for t in x), np.int64, count=len(vi))
         k = min(NEAREST_TRIANGLES, nt)
-        vi = np.concatenate([vi, np.repeat(small, k)])
-        ti = np.concatenate([ti, tree.query(mesh.vertices_m[small], k=k)[1].reshape(len(small), k).ravel()])
+        vi = np.concatenate([vi, np.repeat(np.arange(nv), k)])
+        ti = np.concatenate([ti, tree.query(mesh.vertices_m, k=k)[1].reshape(nv, k).ravel()])
         c = mesh.vertices_m[tri]
         fn = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
-        same_side = np.einsum("ij,ij->i", vertex_normals(mesh.vertices_m, mesh.triangles)[vi], fn[ti]) > 0
-        keep = ~np.isin(np.arange(nv), small)[tri.T.ravel()]
-        adj = fan(np.concatenate([tri.T.ravel()[keep], vi[same_side]]),
-                  np.concatenate([np.tile(np.arange(nt), 3)[keep], ti[same_side]]))
-        a_sum = adj @ a
+        fn /= np.linalg.norm(fn, axis=1)[:, None]
+        same_face = (np.einsum("ij,ij->i", vertex_normals(mesh.vertices_m, mesh.triangles)[vi], fn[ti])
+                     > math.cos(math.radians(FEATURE_DEG)))
+        rows.append(vi[same_face])
+        cols.append(ti[same_face])
+    r, cc = np.concatenate(rows), np.concatenate(cols)
+    adj = coo_matrix((np.ones(len(r)), (r, cc)), shape=(nv, nt)).tocsr()
+    adj.data[:] = 1.0                                    # (a pair found twice counts once)
+    a_sum = adj @ a
     w_sum = adj @ np.asarray(worn_volume_m3, np.float64)
     return np.where(a_sum > 0, w_sum / np.where(a_sum > 0, a_sum, 1.0), 0.0)
 
@@ -310,7 +309,7 @@ def _trim_thin(phi, inside0, worn_depth, h, origin, rho, surface, verts, faces):
 
 def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None = None,
                         edge_m: float | None = None, info: dict | None = None,
-                        min_thickness_m: float | None = None) -> WallMesh:
+                        min_thickness_m: float | None = None, smoothing_m: float | None = None) -> WallMesh:
     """The closed ``mesh`` after each triangle lost ``worn_volume_m3[t]`` [m^3], re-meshed through a level
     set (module docstring). ``spacing_m``: the grid's spacing h (default: a sixth of ``edge_m``, coarser
     only where the grid would exceed GRID_POINTS_MAX nodes; the edge of the new triangles, not of the
@@ -321,7 +320,8 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
     the vertices' deviation from the level-set surface (median, 99 %, largest) and the final volume
     offset [m]. ``min_thickness_m``: trim off worn parts thinner than this (module docstring, step 5;
     ``info`` then has ``trimmed_volume_m3`` and ``trimmed_z_m``, the heights of the trimmed grid cells,
-    each ``spacing_m`` cubed). The enclosed volume falls by exactly the worn volume plus the trimmed one
+    each ``spacing_m`` cubed). ``smoothing_m``: the radius over which the vertex depths average the
+    triangles' wear (:func:`vertex_depths_m`; default ``edge_m``). The enclosed volume falls by exactly the worn volume plus the trimmed one
     (to round-off); the shape is accurate to about h. Raises SimulationError when nothing of the solid is
     left."""
     from scipy import ndimage
@@ -346,7 +346,10 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
                               f"({vol0:.4g} m^3)")
     lo, hi = v0.min(axis=0), v0.max(axis=0)
     edge_m = float(edge_m) if edge_m is not None else remesh_edge_m(mesh)
-    depth = vertex_depths_m(mesh, w, radius_m=edge_m)
+    smoothing = edge_m if smoothing_m is None else float(smoothing_m)
+    if not (math.isfinite(smoothing) and smoothing >= 0):
+        raise InputError("remesh smoothing_m", smoothing_m, "must be >= 0 [m] (0: each vertex its own triangles)")
+    depth = vertex_depths_m(mesh, w, radius_m=smoothing)
     h = float(spacing_m) if spacing_m is not None else edge_m / 6.0
     if not (math.isfinite(h) and h > 0):
         raise InputError("remesh spacing_m", spacing_m, "must be > 0 [m]")

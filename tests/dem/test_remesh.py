@@ -222,3 +222,50 @@ def test_bad_input_is_refused():
     # nodes overflowed the integer count)
     with pytest.raises(InputError, match="grid nodes"):
         level_set_worn_mesh(m, np.zeros(m.n_triangles), spacing_m=1e-8)
+
+
+def test_vertex_depths_average_the_noisy_wear_of_one_face_and_keep_its_creases():
+    from milltwin.dem.remesh import vertex_depths_m
+
+    # a 40 x 40 x 12 mm box of 1.25 mm triangles; its top face worn 1 mm on average, each triangle's share
+    # drawn as from a few DEM contacts (exponential: relative spread 100 %); the sides unworn
+    a, c = 0.04, 0.012
+    m = _box(a, a, c, subdivisions=5)
+    cen = m.corners().mean(axis=1)
+    top = cen[:, 2] > c / 2 - 1e-9
+    rng = np.random.default_rng(1)
+    w = np.where(top, 0.001 * rng.exponential(1.0, m.n_triangles), 0.0) * m.areas_m2()
+    v = m.vertices_m
+    inner = (np.abs(v[:, 0]) < 0.015) & (np.abs(v[:, 1]) < 0.015) & (v[:, 2] > c / 2 - 1e-9)
+    own = vertex_depths_m(m, w)
+    spread = vertex_depths_m(m, w, radius_m=0.006)
+    # a vertex's own six triangles leave about 100 % / sqrt(6) of spread; 6 mm gathers about 70 triangles
+    # of the face, 100 % / sqrt(70) = 12 % (the samples overlap: less than that bound's factor 2 is asked)
+    rel = lambda d: float(np.std(d[inner]) / np.mean(d[inner]))          # noqa: E731
+    assert rel(own) > 0.3 and rel(spread) < 0.25
+    assert np.mean(spread[inner]) == pytest.approx(0.001, rel=0.1)
+    # the creases stay: a side face's vertices away from the top edge keep no wear; a vertex on the edge
+    # (its normal between the two faces') has at most the worn face's depth, its unworn triangles diluting
+    side = (v[:, 0] > a / 2 - 1e-9) & (v[:, 2] < c / 2 - 0.002)
+    assert np.all(spread[side] == 0.0)
+    edge = (v[:, 0] > a / 2 - 1e-9) & (v[:, 2] > c / 2 - 1e-9)
+    assert edge.sum() > 10 and np.all(spread[edge] <= 1.05 * spread[inner].max())
+
+
+def test_a_re_meshed_surface_books_its_wear_to_the_original_triangles_it_wore_back_from():
+    from milltwin.dem.mesh_campaign import to_original_triangles
+
+    m = _box(0.04, 0.04, 0.012)
+    w = 0.0005 * m.areas_m2()
+    new = level_set_worn_mesh(m, w, spacing_m=0.0005, edge_m=0.002)
+    # wear on the re-meshed top face only: all of it lands on the original top face's triangles, none lost
+    c = new.corners().mean(axis=1)
+    top = (new.normals()[:, 2] > 0.9) & (np.abs(c[:, 0]) < 0.019) & (np.abs(c[:, 1]) < 0.019)
+    v = np.where(top, 1e-9, 0.0)
+    back = to_original_triangles(new, m, v)
+    top0 = m.corners().mean(axis=1)[:, 2] > 0.006 - 1e-9
+    assert top.sum() > 100 and back.sum() == pytest.approx(v.sum(), rel=1e-12)
+    assert back[~top0].sum() == 0.0
+    # the node-moving scheme keeps the triangles: the same volumes
+    moved = worn_mesh(m, w)
+    assert np.array_equal(to_original_triangles(moved, m, w), w)
