@@ -684,7 +684,13 @@ def seed001_rows() -> list[Row]:
         rows.append(Row("Power falls as the screw wears", "seed 001 Sec. 4.2.2, Fig. 16", "falls",
                         f"{p0:.0f} ± {s0:.0f} W new, {p1:.0f} ± {s1:.0f} W at {100 * rows_[-1]['worn_fraction']:.0f} % "
                         "of the flight worn", f"{100 * (p1 / p0 - 1):+.1f} %", "a fall by 2 standard errors", verdict(ok),
-                        "87 rpm, the same charge (seed 001: the plant adds media to hold the power instead)"))
+                        "87 rpm, the same charge (seed 001: the plant adds media to hold the power instead); on the "
+                        "way " + " / ".join(f"{100 * (r['net_power_W'] / p0 - 1):+.1f} %" for r in rows_[1:-1])
+                        + " at " + " / ".join(f"{100 * r['worn_fraction']:.0f}" for r in rows_[1:-1])
+                        + " % worn: not monotonic, a rise of a few per cent before the fall"
+                        + (f"; the trim of parts thinner than the DEM resolves is in the worn fraction "
+                           f"({sum(r.get('screw_flight_trimmed_m3', 0.0) for r in rows_) * 1e6:.0f} cm³ in all, "
+                           "BENCHMARKS.md)" if any(r.get("screw_flight_trimmed_m3", 0.0) > 0 for r in rows_) else "")))
         fw = BENCH / "vertimill_grid.json"
         wp = json.loads(fw.read_text())["fall"] if fw.exists() else {}
         if not wp:
@@ -718,7 +724,9 @@ def seed001_rows() -> list[Row]:
                             f"{r1['se_per_s']:.1f} /s at {100 * rows_[-1]['worn_fraction']:.0f} % of the flight worn",
                             f"{100 * (ratio - 1):+.1f} % ± {100 * rse:.1f} %", "a fall by 2 standard errors (counting)",
                             verdict(ok), "the media's normal contacts of specific energy at or above the seed's 0.1 J/kg, "
-                            "all pair types (benchmarks/vertimill_campaign.md); 87 rpm, the same charge"))
+                            "all pair types (benchmarks/vertimill_campaign.md); 87 rpm, the same charge; on the way "
+                            + " / ".join(f"{100 * (x['rate_per_s'] / r0['rate_per_s'] - 1):+.0f} %" for x in hi["rows"][1:-1])
+                            + ": they follow the power, up and back"))
         else:
             rows.append(Row("Normal collisions above 0.1 J/kg fall as the screw wears", "seed 001 Sec. 4.2.3, Fig. 17",
                             "fall", "-", "-", "-", "not run", "the campaign on record has no spectra: run "

@@ -223,10 +223,15 @@ def write_table(case: MillCase, rows: list) -> None:
     every speed and filling has (the campaign's 87 rpm rows, another protocol, are not among them)."""
     from milltwin.dem.vertical_table import vertical_mill_table
 
-    combos = {(r["rpm"], r["filling_fraction"]) for r in rows}
-    steps = sorted(set.intersection(*({r["step"] for r in rows if (r["rpm"], r["filling_fraction"]) == c}
-                                      for c in combos)))
-    pts = [r for r in rows if r["step"] in steps]
+    speeds = sorted({r["rpm"] for r in rows})
+    fills = sorted({r["filling_fraction"] for r in rows})
+    # per filling, the steps every speed has; the table: the steps that two fillings at least have so, on
+    # the fillings that have them all (a grid still running gives a smaller table, never a hole)
+    full = {J: set.intersection(*({r["step"] for r in rows if r["rpm"] == v and r["filling_fraction"] == J}
+                                  for v in speeds)) for J in fills}
+    steps = sorted(k for k in set().union(*full.values()) if sum(k in f for f in full.values()) >= 2)
+    keep = [J for J in fills if set(steps) <= full[J]]
+    pts = [r for r in rows if r["step"] in steps and r["filling_fraction"] in keep]
     t = vertical_mill_table(case, pts, provenance={
         "made_by": "benchmarks/vertimill_grid.py --table", "campaign_steps": steps,
         "campaign": "benchmarks/vertimill_campaign.md (the 87 rpm campaign whose worn flights each point runs)",
@@ -234,7 +239,7 @@ def write_table(case: MillCase, rows: list) -> None:
                     f"the point's flight, {MEASURE_REV:g} measured"})
     TABLE.parent.mkdir(exist_ok=True)
     t.save(TABLE)
-    print(f"wrote {TABLE.relative_to(ROOT)}: {len(pts)} points, steps {steps}")
+    print(f"wrote {TABLE.relative_to(ROOT)}: {len(pts)} points, speeds {speeds} rpm, fillings {keep}, steps {steps}")
 
 
 if __name__ == "__main__":
