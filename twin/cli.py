@@ -214,7 +214,10 @@ def _run(args) -> int:
           f"skipped {', '.join(s['models']['skipped'])}")
     r = s["results"]
     if sc.kind == "operator_advisory":
-        print(f"recommended speed {100 * r['recommended_speed_fraction_critical']:.1f} % of critical "
+        from milltwin.millbase.table_schema import SPEED_REFERENCE
+
+        axis = sc.operation.speed_axis
+        print(f"recommended speed {100 * r[f'recommended_{axis}']:.1f} % of {SPEED_REFERENCE[axis][1]} "
               f"({r['recommended_speed_rpm']:.3f} rpm): {r['reason']}")
     elif sc.kind == "maintenance_planning":
         f = r["first_relining_h"]

@@ -147,6 +147,10 @@ def test_a_vertical_mill_advisory_scenario_runs_and_bad_bands_are_refused(tmp_pa
     assert 0.46 <= r["recommended_speed_fraction_rated"] <= 1.0
     assert r["recommended_speed_rpm"] == pytest.approx(190.0 * r["recommended_speed_fraction_rated"], rel=1e-9)
     assert "% of rated" in r["reason"]
+    # and from the command line, which says it in the same words
+    from milltwin.twin.cli import main
+
+    assert main(["run", str(_scenario(tmp_path / "cli", case)), "--out", str(tmp_path / "out_cli"), "--quiet"]) == 0
     # a rated band on another kind, both bands, and a critical band on the vertical table: one line each
     with pytest.raises(InputError, match="operator advisory only"):
         Scenario.from_toml(_scenario(tmp_path / "a", case, kind="maintenance_planning"))

@@ -98,7 +98,11 @@ def test_shipped_scenario_runs_and_writes_its_files(name, shipped_runs):
             continue
         df = pd.read_csv(out / series)
         assert len(df) >= 1 or series == "relinings.csv", series      # no relining within a short horizon
-        cols = ESSENTIAL.get(series, []) + ({"closed_loop": ["speed_rad_s", "power_W"],
+        cols = ESSENTIAL.get(series, [])
+        if series == "candidates.csv":        # (the speed under the table's speed axis: a vertical mill's is of rated)
+            cols = [next(k[len("recommended_"):] for k in summary["results"] if k.startswith("recommended_speed_fraction_")),
+                    *cols[1:]]
+        cols = cols + ({"closed_loop": ["speed_rad_s", "power_W"],
                                              "drive_transient": ["mill_speed_rad_s", "stator_current_A"]}.get(kind, [])
                                             if series == "timeseries.csv" else [])
         for col in cols:
