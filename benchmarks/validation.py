@@ -710,8 +710,9 @@ def seed001_rows() -> list[Row]:
                             + " at " + " / ".join(speeds) + " rpm", "larger" if ok else "not larger",
                             "each faster speed's fall larger by 2 combined standard errors", verdict(ok),
                             "benchmarks/vertimill_grid.md: the 87 rpm campaign's worn flights run at each speed "
-                            f"(at {100 * wp[speeds[-1]]['worn_fraction']:.0f} % of the flight worn); 87 rpm from the "
-                            "campaign itself"))
+                            f"(at {100 * wp[speeds[-1]]['worn_fraction']:.0f} % of the flight worn), each against the new screw run "
+                            "the same way; at 22 % worn every speed drew more (+6 to +8 %): the rise of the campaign's "
+                            "first steps"))
         hi = d.get("high_energy")
         if hi:
             r0, r1 = hi["rows"][0], hi["rows"][-1]
