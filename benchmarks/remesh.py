@@ -164,31 +164,35 @@ def restep_rows():
     return [row]
 
 
+def against_original(new, original):
+    """How ``new`` lies on ``original``'s surface: each vertex's distance from it [m], each triangle's
+    angle [deg] to the closest original face's normal, and the triangles' areas [m^2]."""
+    import gpytoolbox
+
+    F = original.triangles.astype(np.int32)
+    d2, _, _ = gpytoolbox.squared_distance(new.vertices_m, original.vertices_m, F=F, use_cpp=True)
+    _, tid, _ = gpytoolbox.squared_distance(new.corners().mean(axis=1), original.vertices_m, F=F, use_cpp=True)
+    cosang = np.einsum("ij,ij->i", new.normals(), original.normals()[np.asarray(tid, int)])
+    return np.sqrt(d2), np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0))), new.areas_m2()
+
+
 def repeated_rows(times=4):
     """The flight re-meshed with no wear ``times`` times over, each time from the last one's output: what
     a campaign re-meshing its own re-meshed surface at every step would do to an unworn part (the campaign
     re-meshes from the original with all the wear so far instead, dem.mesh_campaign)."""
-    import gpytoolbox
-
     from milltwin.dem import MillCase
     from milltwin.dem.mesh_campaign import campaign_edge_m
     from milltwin.dem.remesh import level_set_worn_mesh
 
     case = MillCase.from_toml(ROOT / "scenarios" / "cases" / "vertimill_vtm1500_1to10.toml")
     fl = next(m for m in case.meshes if m.name == "screw_flight")
-    F = fl.triangles.astype(np.int32)
     edge = campaign_edge_m(case, fl)
     cur, rows = fl, []
     for k in range(1, times + 1):
         t0 = time.perf_counter()
         cur = level_set_worn_mesh(cur, np.zeros(cur.n_triangles), edge_m=edge)
         dt = time.perf_counter() - t0
-        d2, _, _ = gpytoolbox.squared_distance(cur.vertices_m, fl.vertices_m, F=F, use_cpp=True)
-        _, tid, _ = gpytoolbox.squared_distance(cur.corners().mean(axis=1), fl.vertices_m, F=F, use_cpp=True)
-        cosang = np.einsum("ij,ij->i", cur.normals(), fl.normals()[np.asarray(tid, int)])
-        ang = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
-        a = cur.areas_m2()
-        dev = np.sqrt(d2)
+        dev, ang, a = against_original(cur, fl)
         rows.append({"times": k, "edge_mm": 1e3 * edge, "wall_s": dt, "triangles": cur.n_triangles,
                      "deviation_99_mm": 1e3 * float(np.quantile(dev, 0.99)), "deviation_max_mm": 1e3 * float(dev.max()),
                      "tilted_5deg": float(a[ang > 5].sum() / a.sum()), "tilted_10deg": float(a[ang > 10].sum() / a.sum()),
@@ -198,27 +202,19 @@ def repeated_rows(times=4):
 
 
 def unworn_rows(edges):
-    import gpytoolbox
-
     from milltwin.dem import MillCase
     from milltwin.dem.remesh import level_set_worn_mesh
 
     case = MillCase.from_toml(ROOT / "scenarios" / "cases" / "vertimill_vtm1500_1to10.toml")
     fl = next(m for m in case.meshes if m.name == "screw_flight")
-    F = fl.triangles.astype(np.int32)
     rows = []
     for e in edges:
         info = {}
         t0 = time.perf_counter()
         new = level_set_worn_mesh(fl, np.zeros(fl.n_triangles), edge_m=e, info=info)
         dt = time.perf_counter() - t0
-        d2, _, _ = gpytoolbox.squared_distance(new.vertices_m, fl.vertices_m, F=F, use_cpp=True)
-        _, tid, _ = gpytoolbox.squared_distance(new.corners().mean(axis=1), fl.vertices_m, F=F, use_cpp=True)
-        cosang = np.einsum("ij,ij->i", new.normals(), fl.normals()[np.asarray(tid, int)])
-        ang = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
-        a = new.areas_m2()
+        dev, ang, a = against_original(new, fl)
         q = quality(new)
-        dev = np.sqrt(d2)
         rows.append({"case": "screw flight, no wear", "spacing_mm": 1e3 * info["spacing_m"], "edge_mm": 1e3 * info["edge_m"],
                      "default_edge": e is None, "wall_s": dt, "grid_nodes": info["grid_nodes"], "triangles": new.n_triangles,
                      "triangles_before": fl.n_triangles, "deviation_median_mm": 1e3 * float(np.median(dev)),
