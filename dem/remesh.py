@@ -375,17 +375,21 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
     fn, edge_pn, vert_pn = pseudonormals(v0, t0)
     npts = int(np.prod(shape))
 
-    def fields(scale):
-        d2 = np.full(npts, band * band)
-        sgn = np.zeros(npts, np.int8)
+    # the distance, its sign and the depth at the closest point do not depend on the depth scale: filled by
+    # the first pass, the later passes leave them as they are (they meet the same minima again)
+    d2 = np.full(npts, band * band)
+    sgn = np.zeros(npts, np.int8)
+    dc = np.zeros(npts)
+
+    def worn(scale):
+        """m (clamped at ``reach``) and the depth where it is taken, at depth scale ``scale``."""
         m = np.full(npts, np.inf)
         dm = np.zeros(npts)
-        dc = np.zeros(npts)
         _band_fields(v0, t0, fn, edge_pn, vert_pn, depth, scale, origin, h, shape, band, reach, d2, sgn, dc, m,
                      dm)
-        return d2, sgn, dc, np.minimum(m, reach), dm
+        return np.minimum(m, reach), dm
 
-    d2, sgn, dc, m, dm = fields(1.0)
+    m, dm = worn(1.0)
     inband = sgn != 0
     # nodes beyond the band: the sign of their connected region (outside where it reaches the grid's
     # boundary; else one node's ray parity against the closed mesh)
@@ -432,9 +436,8 @@ def level_set_worn_mesh(mesh: WallMesh, worn_volume_m3, spacing_m: float | None 
     for _ in range(4):
         if abs(f1) <= 1e-3 * max(float(w.sum()), 1e-300) or f1 == f0:
             break
-        # (the sign and the distance do not depend on the scale: only m and its depth are recomputed)
         s0, f0, s1 = s1, f1, min(max(s1 - f1 * (s1 - s0) / (f1 - f0), 0.0), DEPTH_SCALE_MAX)
-        m, dm = fields(s1)[3:]
+        m, dm = worn(s1)
         phi = level_set(m, s1)
         verts, faces = surface(phi)
         f1 = signed_volume_m3(verts, faces) - target_vol

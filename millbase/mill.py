@@ -56,7 +56,9 @@ class MillDescription:
     @property
     def speed_axis(self) -> str:
         """The table axis of this mill's speed (``speed_fraction_critical`` or ``speed_fraction_rated``)."""
-        return "speed_fraction_rated" if self.rated_speed_rad_s > 0 else "speed_fraction_critical"
+        from .table_schema import SPEED, SPEED_RATED
+
+        return SPEED_RATED if self.rated_speed_rad_s > 0 else SPEED
 
     @property
     def reference_speed_rad_s(self) -> float:
@@ -66,7 +68,9 @@ class MillDescription:
     @property
     def speed_reference(self) -> str:
         """How an operator reads a speed fraction of this mill: "critical" or "rated" (as in "% of ...")."""
-        return "rated" if self.rated_speed_rad_s > 0 else "critical"
+        from .table_schema import SPEED_REFERENCE
+
+        return SPEED_REFERENCE[self.speed_axis][1]
 
     def rpm(self, speed_fraction):
         """Speed fraction(s) -> rev/min."""

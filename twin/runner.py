@@ -330,10 +330,7 @@ def _advisory(sc, case, out, store):
     w_rel, rel_info = _reline_state(sc, facts)
     econ = _economics(sc, facts, w_rel)
     op = sc.operation
-    from milltwin.millbase import table_schema as schema
-
-    axis = op.speed_axis                 # (the table's: check_inputs)
-    ref = schema.SPEED_REFERENCE[axis][1]
+    axis, ref = op.speed_axis, facts.speed_reference      # (the table's: check_inputs)
     a = advise(t, facts, econ, filling_fraction=op.filling_fraction, liner_state=w, band=op.speed_band,
                objective=op.objective, max_power_W=op.max_power_W, candidates=op.candidates,
                wear_scale_factor=sc.liner.wear_scale_factor, currency=sc.economics.currency,

@@ -479,15 +479,12 @@ def _operation(t: _T, kind) -> OperationSpec:
             raise InputError(t.name("speed_band_fraction_rated"), t.data["speed_band_fraction_rated"],
                              f"a vertical stirred mill's band serves the operator advisory only; {kind} needs a "
                              "tumbling mill's speed_band_fraction_critical")
-        rated = _band(t, "speed_band_fraction_rated")
-        pmax = t.get("max_power_W", "float", None, check=lambda v: 0 < v <= 1e9, allowed="must be in (0, 1e9] W")
-        obj = t.choice("objective", ("min_cost_per_tonne", "max_throughput"), "min_cost_per_tonne")
-        n = t.get("candidates", "int", 9, check=lambda v: 3 <= v <= 201, allowed="must be in [3, 201]")
-        t.finish()
-        return OperationSpec(J, None, None, pmax, obj, n, None, rated)
-    band = _band(t, "speed_band_fraction_critical")
-    s = t.get("speed_fraction_critical", "float", None, check=lambda v: band[0] <= v <= band[1],
-              allowed=f"must lie in the speed band {list(band)}")
+        # (no speed of its own beside it: a speed_fraction_critical there is refused by t.finish())
+        band, rated, s = None, _band(t, "speed_band_fraction_rated"), None
+    else:
+        band, rated = _band(t, "speed_band_fraction_critical"), None
+        s = t.get("speed_fraction_critical", "float", None, check=lambda v: band[0] <= v <= band[1],
+                  allowed=f"must lie in the speed band {list(band)}")
     pmax = t.get("max_power_W", "float", None, check=lambda v: 0 < v <= 1e9, allowed="must be in (0, 1e9] W")
     obj = t.choice("objective", ("min_cost_per_tonne", "max_throughput"), "min_cost_per_tonne")
     n = t.get("candidates", "int", 9, check=lambda v: 3 <= v <= 201, allowed="must be in [3, 201]")
@@ -497,7 +494,7 @@ def _operation(t: _T, kind) -> OperationSpec:
     t.finish()
     if kind == "closed_loop" and s is None:
         raise InputError("operation.speed_fraction_critical", None, "is required for a closed loop (initial speed)")
-    return OperationSpec(J, band, s, pmax, obj, n, M)
+    return OperationSpec(J, band, s, pmax, obj, n, M, rated)
 
 
 def _economics(t: _T) -> EconomicsSpec:
